@@ -1,0 +1,241 @@
+"""Roadmap queries: connect start and goal through the local planner, then a shortest path.
+
+The start and goal are joined to the roadmap with the same local planner and the same
+connection rule that built it (every node within the connection distance, or the k nearest),
+then Dijkstra (``scipy.sparse.csgraph``) finds the cheapest path. ``objective="reliability"``
+instead maximises the product of edge success rates (PRM-RL's most-reliable path).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from cargo_prm.errors import InputError, NoPathError
+from cargo_prm.local_planner import LocalPlanner
+from cargo_prm.roadmap import Roadmap
+
+
+@dataclass(frozen=True)
+class Path:
+    """A planned path.
+
+    Attributes:
+        waypoints: (p, d) configurations from start to goal (space units; metres).
+        node_ids: (p,) roadmap node index of each waypoint, -1 for the start and the goal and
+            for points that smoothing kept from neither.
+        edge_costs: (p - 1,) planner cost of each leg.
+        edge_success: (p - 1,) planner success rate of each leg.
+    """
+
+    waypoints: np.ndarray
+    node_ids: np.ndarray
+    edge_costs: np.ndarray
+    edge_success: np.ndarray
+
+    @property
+    def length(self) -> float:
+        """Sum of straight-line leg lengths (Euclidean, space units)."""
+        return float(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1).sum())
+
+    @property
+    def cost(self) -> float:
+        """Sum of the planner's leg costs."""
+        return float(self.edge_costs.sum())
+
+    @property
+    def success_probability(self) -> float:
+        """Product of leg success rates: the chance the agent flies the whole path."""
+        return float(np.prod(self.edge_success))
+
+    @property
+    def n_waypoints(self) -> int:
+        return int(len(self.waypoints))
+
+
+def _check_endpoint(roadmap: Roadmap, planner: LocalPlanner, point: np.ndarray, name: str) -> None:
+    coords = ", ".join(f"{v:g}" for v in point)
+    if point.shape != (roadmap.space.dim,) or not np.all(np.isfinite(point)):
+        raise InputError(f"{name} must be {roadmap.space.dim} finite numbers, got ({coords})")
+    if not roadmap.space.contains(point[None])[0]:
+        lo = ", ".join(f"{v:g}" for v in roadmap.space.low)
+        hi = ", ".join(f"{v:g}" for v in roadmap.space.high)
+        raise InputError(f"{name} ({coords}) is outside the map, which spans ({lo}) to ({hi})")
+    if not planner.checker.points_free(point[None])[0]:
+        raise InputError(
+            f"{name} ({coords}) is inside an obstacle (or its inflation by the robot radius); "
+            "choose a free point"
+        )
+
+
+def _attach(
+    roadmap: Roadmap, planner: LocalPlanner, point: np.ndarray, outgoing: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Connect ``point`` to roadmap nodes: returns node ids, costs and success rates of the edges
+    ``point -> node`` (``outgoing``) or ``node -> point``."""
+    if roadmap.n_nodes == 0:
+        empty = np.empty(0)
+        return empty.astype(np.int64), empty, empty
+    tree = roadmap.neighbour_tree()
+    scaled = roadmap.space.scaled(point)
+    r = roadmap.params.connection_distance
+    if roadmap.params.k is not None:
+        kk = min(roadmap.params.k, roadmap.n_nodes)
+        dist, idx = tree.query(scaled, k=kk, distance_upper_bound=r)
+        idx = np.atleast_1d(idx)[np.isfinite(np.atleast_1d(dist))]
+    else:
+        idx = np.asarray(tree.query_ball_point(scaled, r), dtype=np.int64)
+    idx = np.asarray(idx, dtype=np.int64)
+    if idx.size == 0:
+        empty = np.empty(0)
+        return idx, empty, empty
+    here = np.repeat(point[None], idx.size, axis=0)
+    there = roadmap.nodes[idx]
+    batch = planner.connect(here, there) if outgoing else planner.connect(there, here)
+    ok = batch.ok
+    return idx[ok], batch.cost[ok], batch.success_rate[ok]
+
+
+def query(
+    roadmap: Roadmap,
+    planner: LocalPlanner,
+    start: np.ndarray,
+    goal: np.ndarray,
+    *,
+    smooth: bool = False,
+    objective: str = "cost",
+) -> Path:
+    """Plan from ``start`` to ``goal`` over ``roadmap``.
+
+    Args:
+        roadmap: a roadmap built with ``planner`` (checked by fingerprint).
+        planner: local planner used to attach start and goal (and to smooth).
+        start, goal: (d,) configurations in the space's frame.
+        smooth: apply :func:`shortcut_smooth` to the result.
+        objective: ``"cost"`` (shortest by edge cost) or ``"reliability"`` (highest product of
+            edge success rates, ties broken by cost).
+
+    Raises:
+        InputError: start or goal outside the space or in collision, unknown objective.
+        NoPathError: start or goal cannot be attached, or they lie in different components.
+    """
+    if objective not in ("cost", "reliability"):
+        raise InputError(f"objective must be 'cost' or 'reliability', not {objective!r}")
+    roadmap._check_planner(planner)
+    start = np.asarray(start, dtype=float).reshape(-1)
+    goal = np.asarray(goal, dtype=float).reshape(-1)
+    _check_endpoint(roadmap, planner, start, "start")
+    _check_endpoint(roadmap, planner, goal, "goal")
+
+    n = roadmap.n_nodes
+    s, g = n, n + 1
+    s_ids, s_cost, s_rate = _attach(roadmap, planner, start, outgoing=True)
+    g_ids, g_cost, g_rate = _attach(roadmap, planner, goal, outgoing=False)
+
+    direct = None
+    gap = float(roadmap.space.distance(start[None], goal[None])[0])
+    if gap <= roadmap.params.connection_distance:
+        d = planner.connect(start[None], goal[None])
+        if d.ok[0]:
+            direct = (float(d.cost[0]), float(d.success_rate[0]))
+
+    if s_ids.size == 0 and direct is None:
+        raise NoPathError(_unattached_reason(roadmap, "start", start))
+    if g_ids.size == 0 and direct is None:
+        raise NoPathError(_unattached_reason(roadmap, "goal", goal))
+
+    src = [roadmap.edges[:, 0], np.full(s_ids.size, s), g_ids]
+    dst = [roadmap.edges[:, 1], s_ids, np.full(g_ids.size, g)]
+    cost = [roadmap.cost, s_cost, g_cost]
+    rate = [roadmap.success_rate, s_rate, g_rate]
+    if not roadmap.directed:
+        src.append(roadmap.edges[:, 1])
+        dst.append(roadmap.edges[:, 0])
+        cost.append(roadmap.cost)
+        rate.append(roadmap.success_rate)
+    if direct is not None:
+        src.append(np.array([s]))
+        dst.append(np.array([g]))
+        cost.append(np.array([direct[0]]))
+        rate.append(np.array([direct[1]]))
+    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+    cost_a, rate_a = np.concatenate(cost), np.concatenate(rate)
+    if objective == "cost":
+        weight = cost_a
+    else:
+        weight = -np.log(np.clip(rate_a, 1e-12, 1.0)) + 1e-9 * cost_a
+    weight = np.maximum(weight, 1e-12)
+    graph = coo_matrix((weight, (src_a, dst_a)), shape=(n + 2, n + 2)).tocsr()
+    dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        raise NoPathError(
+            f"start and goal are not connected through the roadmap ({roadmap.n_nodes} nodes, "
+            f"{roadmap.n_edges} edges, {roadmap.components()[0]} components); add nodes or "
+            "raise the connection distance"
+        )
+    order = [g]
+    while order[-1] != s:
+        order.append(int(pred[order[-1]]))
+    order.reverse()
+    ids = np.asarray(order, dtype=np.int64)
+    pts = np.concatenate([roadmap.nodes, start[None], goal[None]], axis=0)[ids]
+    leg_cost, leg_rate = _leg_values(graph, src_a, dst_a, cost_a, rate_a, ids, weight)
+    node_ids = np.where(ids >= n, -1, ids)
+    path = Path(pts, node_ids, leg_cost, leg_rate)
+    return shortcut_smooth(path, planner) if smooth else path
+
+
+def _leg_values(graph, src, dst, cost, rate, ids, weight):
+    """Cost and success rate of the edges the path uses (the cheapest among parallel edges)."""
+    key = src.astype(np.int64) * graph.shape[0] + dst.astype(np.int64)
+    order = np.lexsort((weight, key))
+    key_sorted = key[order]
+    want = ids[:-1] * graph.shape[0] + ids[1:]
+    pos = np.searchsorted(key_sorted, want)
+    chosen = order[pos]
+    return cost[chosen], rate[chosen]
+
+
+def _unattached_reason(roadmap: Roadmap, name: str, point: np.ndarray) -> str:
+    coords = ", ".join(f"{v:g}" for v in point)
+    r = roadmap.params.connection_distance
+    rule = f"within the connection distance {r:g}" if math.isfinite(r) else "reachable"
+    return (
+        f"no roadmap node {rule} of the {name} ({coords}) can be connected to it; add nodes or "
+        "raise the connection distance"
+    )
+
+
+def shortcut_smooth(path: Path, planner: LocalPlanner) -> Path:
+    """Greedy shortcutting: from each kept waypoint jump to the farthest later waypoint that the
+    local planner connects directly. Only shortcuts the planner accepts are kept, so the result
+    is as valid as the input. All candidate shortcuts from one waypoint go in one batch."""
+    wps = path.waypoints
+    p = len(wps)
+    if p <= 2:
+        return path
+    keep = [0]
+    costs: list[float] = []
+    rates: list[float] = []
+    i = 0
+    while i < p - 1:
+        later = np.arange(i + 1, p)
+        batch = planner.connect(np.repeat(wps[i][None], later.size, axis=0), wps[later])
+        ok = np.flatnonzero(batch.ok)
+        if ok.size == 0:  # a stochastic planner may refuse its own edge: keep the original leg
+            j, c, r = i + 1, path.edge_costs[i], path.edge_success[i]
+        else:
+            best = ok[-1]
+            j, c, r = int(later[best]), batch.cost[best], batch.success_rate[best]
+            if j == i + 1:
+                c, r = path.edge_costs[i], path.edge_success[i]
+        keep.append(j)
+        costs.append(float(c))
+        rates.append(float(r))
+        i = j
+    idx = np.asarray(keep)
+    return Path(wps[idx], path.node_ids[idx], np.asarray(costs), np.asarray(rates))
