@@ -103,6 +103,7 @@ class Roadmap:
         directed: edges are one-way (asymmetric local planner).
         params: connection parameters and seed.
         fingerprint: the planner's fingerprint (map + checker + planner settings).
+        meta: free-form JSON-able description saved in the header (map file, robot radius).
         stats: timings and counts of the last build/extension (not saved).
     """
 
@@ -114,6 +115,7 @@ class Roadmap:
     directed: bool
     params: RoadmapParams
     fingerprint: str
+    meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
 
     # ----------------------------------------------------------------------------- building
@@ -141,6 +143,7 @@ class Roadmap:
         connection_distance: float | None = None,
         k: int | None = None,
         seed: int = 0,
+        meta: dict | None = None,
     ) -> Roadmap:
         """Sample ``n_nodes`` free nodes and connect them through ``planner``.
 
@@ -162,6 +165,7 @@ class Roadmap:
             seed=seed,
         )
         roadmap = cls.empty(space, planner, params)
+        roadmap.meta = dict(meta or {})
         roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed))
         return roadmap
 
@@ -331,6 +335,7 @@ class Roadmap:
             "fingerprint": self.fingerprint,
             "n_nodes": self.n_nodes,
             "n_edges": self.n_edges,
+            "meta": self.meta,
         }
 
     def save(self, path: str | FilePath) -> None:
@@ -412,4 +417,7 @@ class Roadmap:
                 f"{path} was built for another map or checker settings (fingerprint "
                 f"{fingerprint[:12]}, this map {expected_fingerprint[:12]}); {hint}"
             )
-        return cls(space, nodes, edges, cost, rate, directed, params, fingerprint)
+        meta = header.get("meta", {})
+        if not isinstance(meta, dict):
+            raise RoadmapFileError(f"{path} has a malformed header (meta); {hint}")
+        return cls(space, nodes, edges, cost, rate, directed, params, fingerprint, meta)

@@ -1,0 +1,63 @@
+"""The ``cargo-prm`` command line: a thin front that loads robot subcommands lazily.
+
+Each top-level command lives in its own module with a ``register(parser)`` function; only the
+module of the command being run is imported. User errors (:class:`CargoPrmError`) print one
+line and exit with their code (2 bad input, 1 no path); they never show a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+from cargo_prm.cli_args import OneLineParser
+from cargo_prm.errors import CargoPrmError
+
+COMMANDS = {
+    "indoor": ("indoor.cli", "plan on 2-D occupancy maps (PRM-SL)"),
+    "roadmap": ("cargo_prm.roadmap_cli", "build and inspect roadmap files"),
+}
+
+
+def build_parser(argv: list[str]) -> OneLineParser:
+    parser = OneLineParser(
+        prog="cargo-prm",
+        description="PRM-RL style roadmap planning for drone cargo delivery and indoor robots.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    sub.required = True
+    chosen = argv[0] if argv else None
+    for name, (module_name, help_text) in COMMANDS.items():
+        command_parser = sub.add_parser(name, help=help_text, description=help_text)
+        if name == chosen:
+            importlib.import_module(module_name).register(command_parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.parse_args([*argv, "--help"])
+        return 2
+    try:
+        return int(handler(args) or 0)
+    except CargoPrmError as exc:
+        print(f"cargo-prm: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cargo-prm: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not bad input: one line unless debugging
+        if os.environ.get("CARGO_PRM_DEBUG"):
+            raise
+        print(f"cargo-prm: internal error: {type(exc).__name__}: {exc} "
+              "(set CARGO_PRM_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""``cargo-prm indoor plan``: PRM-SL on an occupancy map, from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from cargo_prm.cli_args import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    vector,
+)
+from cargo_prm.errors import InputError
+
+DEFAULT_NODES = 350
+DEFAULT_CONNECTION_DISTANCE = 3.0
+
+
+def add_map_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options that choose and prepare the map (shared with ``cargo-prm roadmap build``)."""
+    parser.add_argument("--map", type=Path, help="occupancy map: .txt/.csv/.npy logical matrix, "
+                        ".png/.pgm image or ROS .yaml (default: the shipped env2 map)")
+    parser.add_argument("--resolution", type=positive_float,
+                        help="metres per cell for matrix and image maps (default 1)")
+    parser.add_argument("--robot-radius", type=non_negative_float, default=0.2,
+                        help="inflate obstacles by this radius, metres (default 0.2)")
+
+
+def add_roadmap_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+                        help=f"number of roadmap nodes (default {DEFAULT_NODES})")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--connection-distance", type=positive_float,
+                       help=f"try every pair closer than this, metres "
+                            f"(default {DEFAULT_CONNECTION_DISTANCE})")
+    group.add_argument("--k", type=positive_int, help="try each node's k nearest neighbours")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seed of the node sampler (default 0)")
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="indoor_command", metavar="SUBCOMMAND",
+                                parser_class=type(parser))
+    sub.required = True
+    plan = sub.add_parser("plan", help="build or load a roadmap and plan a path",
+                          description="Build (or load) a PRM-SL roadmap on an occupancy map, "
+                          "plan from --start to --goal, write the path and a picture.")
+    add_map_arguments(plan)
+    plan.add_argument("--start", type=vector(2, "X,Y"), help="start X,Y in metres")
+    plan.add_argument("--goal", type=vector(2, "X,Y"), help="goal X,Y in metres")
+    add_roadmap_arguments(plan)
+    plan.add_argument("--roadmap", type=Path,
+                      help="roadmap file: loaded if it exists, otherwise built and saved there")
+    plan.add_argument("--smooth", action="store_true", help="shortcut-smooth the path")
+    plan.add_argument("--out", type=Path, help="write the path (.csv or .json)")
+    plan.add_argument("--plot", type=Path, help="write a picture of map, roadmap and path (.png)")
+    plan.set_defaults(handler=run_plan)
+
+
+def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
+    if args.k is not None:
+        return None, args.k
+    return (args.connection_distance or DEFAULT_CONNECTION_DISTANCE), None
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    from cargo_prm.path_io import write_path
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from indoor.world import DEFAULT_GOAL, DEFAULT_START, IndoorWorld
+
+    import numpy as np
+
+    if args.map is not None and (args.start is None or args.goal is None):
+        raise InputError("with --map, give --start X,Y and --goal X,Y (metres, map frame)")
+    for target, suffixes in ((args.out, (".csv", ".json")), (args.plot, (".png",))):
+        if target is not None and target.suffix.lower() not in suffixes:
+            raise InputError(f"{target} must end in {' or '.join(suffixes)}")
+    start = np.asarray(DEFAULT_START if args.start is None else args.start, dtype=float)
+    goal = np.asarray(DEFAULT_GOAL if args.goal is None else args.goal, dtype=float)
+
+    t0 = time.perf_counter()
+    world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
+    t_map = time.perf_counter() - t0
+    planner = world.planner
+    if args.roadmap is not None and args.roadmap.exists():
+        roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
+        origin = f"loaded from {args.roadmap}"
+        t_build = 0.0
+    else:
+        distance, k = connection_of(args)
+        t1 = time.perf_counter()
+        roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
+                                k=k, seed=args.seed, meta=world.meta())
+        t_build = time.perf_counter() - t1
+        origin = "built"
+        if args.roadmap is not None:
+            roadmap.save(args.roadmap)
+            origin += f", saved to {args.roadmap}"
+    t2 = time.perf_counter()
+    try:
+        path = query(roadmap, planner, start, goal, smooth=args.smooth)
+    finally:
+        t_query = time.perf_counter() - t2
+        info = roadmap.summary()
+        rule = (f"k={info['k']}" if info["k"] is not None
+                else f"connection distance {info['connection_distance']:g} m")
+        print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
+              f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)")
+        print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
+              f"components, {rule} ({origin})")
+        print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
+              f"query {t_query * 1e3:.1f} ms")
+    print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "
+          f"from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g})")
+    if args.out is not None:
+        write_path(args.out, path, frame="map frame: x right, y up, metres",
+                   meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
+        print(f"wrote     {args.out}")
+    if args.plot is not None:
+        from indoor.plot import plot_plan
+
+        plot_plan(args.plot, world.raw, world.inflated, roadmap, path, start, goal,
+                  title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, {rule}, "
+                        f"path {path.length:.2f} m")
+        print(f"wrote     {args.plot}")
+    return 0
