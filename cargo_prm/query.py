@@ -72,32 +72,38 @@ def _check_endpoint(roadmap: Roadmap, planner: LocalPlanner, point: np.ndarray, 
         )
 
 
-def _attach(
-    roadmap: Roadmap, planner: LocalPlanner, point: np.ndarray, outgoing: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Connect ``point`` to roadmap nodes: returns node ids, costs and success rates of the edges
-    ``point -> node`` (``outgoing``) or ``node -> point``."""
-    if roadmap.n_nodes == 0:
-        empty = np.empty(0)
-        return empty.astype(np.int64), empty, empty
+def _neighbours(roadmap: Roadmap, point: np.ndarray) -> np.ndarray:
+    """Roadmap nodes that the connection rule offers to ``point`` (radius and/or k nearest)."""
     tree = roadmap.neighbour_tree()
     scaled = roadmap.space.scaled(point)
     r = roadmap.params.connection_distance
     if roadmap.params.k is not None:
         kk = min(roadmap.params.k, roadmap.n_nodes)
         dist, idx = tree.query(scaled, k=kk, distance_upper_bound=r)
-        idx = np.atleast_1d(idx)[np.isfinite(np.atleast_1d(dist))]
-    else:
-        idx = np.asarray(tree.query_ball_point(scaled, r), dtype=np.int64)
-    idx = np.asarray(idx, dtype=np.int64)
-    if idx.size == 0:
-        empty = np.empty(0)
-        return idx, empty, empty
-    here = np.repeat(point[None], idx.size, axis=0)
-    there = roadmap.nodes[idx]
-    batch = planner.connect(here, there) if outgoing else planner.connect(there, here)
-    ok = batch.ok
-    return idx[ok], batch.cost[ok], batch.success_rate[ok]
+        return np.atleast_1d(idx)[np.isfinite(np.atleast_1d(dist))].astype(np.int64)
+    return np.asarray(tree.query_ball_point(scaled, r), dtype=np.int64)
+
+
+def _attach_both(roadmap: Roadmap, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray):
+    """Edges ``start -> node``, ``node -> goal`` and ``start -> goal`` (when within the rule),
+    validated in one planner call. Returns ``(ids, cost, rate)`` for start and goal edges and
+    ``(cost, rate)`` or None for the direct edge."""
+    s_idx = _neighbours(roadmap, start) if roadmap.n_nodes else np.empty(0, np.int64)
+    g_idx = _neighbours(roadmap, goal) if roadmap.n_nodes else np.empty(0, np.int64)
+    gap = float(roadmap.space.distance(start[None], goal[None])[0])
+    with_direct = gap <= roadmap.params.connection_distance
+    a = np.concatenate([np.repeat(start[None], s_idx.size, 0), roadmap.nodes[g_idx],
+                        start[None][:int(with_direct)]])
+    b = np.concatenate([roadmap.nodes[s_idx], np.repeat(goal[None], g_idx.size, 0),
+                        goal[None][:int(with_direct)]])
+    batch = planner.connect(a, b)
+    ok, cost, rate = batch.ok, batch.cost, batch.success_rate
+    ns, ng = s_idx.size, g_idx.size
+    s_ok, g_ok = ok[:ns], ok[ns:ns + ng]
+    start_edges = (s_idx[s_ok], cost[:ns][s_ok], rate[:ns][s_ok])
+    goal_edges = (g_idx[g_ok], cost[ns:ns + ng][g_ok], rate[ns:ns + ng][g_ok])
+    direct = (float(cost[-1]), float(rate[-1])) if with_direct and ok[-1] else None
+    return start_edges, goal_edges, direct
 
 
 def query(
@@ -133,15 +139,9 @@ def query(
 
     n = roadmap.n_nodes
     s, g = n, n + 1
-    s_ids, s_cost, s_rate = _attach(roadmap, planner, start, outgoing=True)
-    g_ids, g_cost, g_rate = _attach(roadmap, planner, goal, outgoing=False)
-
-    direct = None
-    gap = float(roadmap.space.distance(start[None], goal[None])[0])
-    if gap <= roadmap.params.connection_distance:
-        d = planner.connect(start[None], goal[None])
-        if d.ok[0]:
-            direct = (float(d.cost[0]), float(d.success_rate[0]))
+    (s_ids, s_cost, s_rate), (g_ids, g_cost, g_rate), direct = _attach_both(
+        roadmap, planner, start, goal
+    )
 
     if s_ids.size == 0 and direct is None:
         raise NoPathError(_unattached_reason(roadmap, "start", start))
@@ -183,20 +183,20 @@ def query(
     order.reverse()
     ids = np.asarray(order, dtype=np.int64)
     pts = np.concatenate([roadmap.nodes, start[None], goal[None]], axis=0)[ids]
-    leg_cost, leg_rate = _leg_values(graph, src_a, dst_a, cost_a, rate_a, ids, weight)
+    leg_cost, leg_rate = _leg_values(n + 2, src_a, dst_a, cost_a, rate_a, ids, weight)
     node_ids = np.where(ids >= n, -1, ids)
     path = Path(pts, node_ids, leg_cost, leg_rate)
     return shortcut_smooth(path, planner) if smooth else path
 
 
-def _leg_values(graph, src, dst, cost, rate, ids, weight):
+def _leg_values(n_total, src, dst, cost, rate, ids, weight):
     """Cost and success rate of the edges the path uses (the cheapest among parallel edges)."""
-    key = src.astype(np.int64) * graph.shape[0] + dst.astype(np.int64)
+    on_path = np.isin(src, ids)  # only edges leaving a path vertex can be legs
+    src, dst, cost, rate, weight = (v[on_path] for v in (src, dst, cost, rate, weight))
+    key = src.astype(np.int64) * n_total + dst.astype(np.int64)
     order = np.lexsort((weight, key))
-    key_sorted = key[order]
-    want = ids[:-1] * graph.shape[0] + ids[1:]
-    pos = np.searchsorted(key_sorted, want)
-    chosen = order[pos]
+    want = ids[:-1] * n_total + ids[1:]
+    chosen = order[np.searchsorted(key[order], want)]
     return cost[chosen], rate[chosen]
 
 

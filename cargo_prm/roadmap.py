@@ -236,8 +236,11 @@ class Roadmap:
                 pairs = within_new
         if len(pairs) == 0:
             return np.empty((0, 2), dtype=np.int64)
-        pairs = np.sort(pairs, axis=1)
-        return np.unique(pairs, axis=0).astype(np.int64)
+        lo = np.minimum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
+        hi = np.maximum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
+        key = np.sort(lo * n + hi)  # sort + compare: much faster than np.unique(axis=0)
+        key = key[np.concatenate(([True], key[1:] != key[:-1]))]
+        return np.stack([key // n, key % n], axis=1)
 
     def _validate(
         self, planner: LocalPlanner, pairs: np.ndarray

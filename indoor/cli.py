@@ -67,12 +67,12 @@ def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from cargo_prm.path_io import write_path
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
     from indoor.world import DEFAULT_GOAL, DEFAULT_START, IndoorWorld
-
-    import numpy as np
 
     if args.map is not None and (args.start is None or args.goal is None):
         raise InputError("with --map, give --start X,Y and --goal X,Y (metres, map frame)")

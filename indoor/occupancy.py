@@ -43,7 +43,7 @@ class OccupancyMap:
     def __post_init__(self) -> None:
         occ = np.asarray(self.occupied)
         if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
-            raise InputError(f"an occupancy map must be a non-empty 2-D grid, got shape {occ.shape}")
+            raise InputError(f"an occupancy map must be a non-empty 2-D grid, got {occ.shape}")
         if not (math.isfinite(self.resolution) and self.resolution > 0):
             raise InputError(f"map resolution must be a positive number of metres per cell, "
                              f"got {self.resolution}")

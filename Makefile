@@ -1,0 +1,46 @@
+# Two commands on a fresh machine:  make demo  |  make test
+# Each creates .venv on first use: torch==2.13.0 (CPU wheel) first, then the project and its
+# dev extra. As root, it installs Debian's libusb-1.0-0 (open3d needs it) when it is missing.
+
+VENV ?= .venv
+PYTHON ?= python3
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: setup demo test lint bench table maps clean
+
+$(STAMP): pyproject.toml
+	@if [ "$$(id -u)" = 0 ] && [ -z "$$($(PYTHON) -c 'import ctypes.util as u; print(u.find_library("usb-1.0") or "")')" ]; then \
+		echo "installing libusb-1.0-0 (needed by open3d)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
+	fi
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: setup
+	mkdir -p out
+	$(BIN)/cargo-prm indoor plan --out out/path.csv --plot out/plan.png
+
+test: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+
+bench: setup
+	$(BIN)/python tools/bench_prm.py
+
+table: setup
+	$(BIN)/python tools/table_connection_distance.py
+
+maps: setup
+	$(BIN)/python tools/make_indoor_maps.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache

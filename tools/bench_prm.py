@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Benchmark: cargo_prm's PRM-SL against OMPL's PRM (Python bindings), in one run.
+
+    python tools/bench_prm.py [--repeats 5] [--quick]
+
+Both planners get the same map (inflated by the same robot radius), the same number of samples,
+the same connection rule and an equivalent validity checker:
+
+* cargo_prm: ``Roadmap.build`` + ``query`` with the grid checker (exact cell traversal).
+* OMPL: ``og.PRM`` with a Python state-validity callback looking up the same inflated grid,
+  motion checks discretised at half a cell (``setStateValidityCheckingResolution``),
+  ``constructRoadmap`` until the same number of milestones, then ``solve`` (start and goal
+  attached to the roadmap, shortest path by A*).
+
+OMPL's PRM in its Python bindings connects each milestone to its k nearest neighbours (it has
+no radius option), so both use ``k`` nearest neighbours (k = 10, OMPL's default). cargo_prm's
+MATLAB-style radius rule is timed as well, for reference.
+
+Cases: the 26 x 27 env2 map with 350 nodes and the 100 m x 60 m office with 10,000 nodes.
+Each timed run starts after a full garbage collection with the collector paused, as ``timeit``
+does, for both planners alike. Prints per case the median build + query time of each, the
+time ratio (OMPL / cargo_prm) and the mean path-length ratio (cargo_prm / OMPL) over the seeds
+where both found a path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cargo_prm import NoPathError, Roadmap, query  # noqa: E402
+from cargo_prm.resources import scenes_dir  # noqa: E402
+from indoor.world import IndoorWorld  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    map_file: str
+    nodes: int
+    k: int
+    radius: float
+    robot_radius: float
+    start: tuple[float, float]
+    goal: tuple[float, float]
+
+
+CASES = (
+    Case("env2 26x27, 350 nodes", "indoor/env2.txt", 350, 10, 3.0, 0.2, (3.0, 3.0),
+         (23.0, 23.0)),
+    Case("office 100x60 m, 10k nodes", "indoor/office.yaml", 10_000, 10, 1.5, 0.2,
+         (2.0, 18.5), (97.5, 41.5)),
+)
+
+
+def paused_gc(fn):
+    """Run ``fn`` after a full collection, with the garbage collector paused."""
+
+    def wrapper(*args, **kwargs):
+        gc.collect()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            gc.enable()
+
+    return wrapper
+
+
+@paused_gc
+def run_cargo(world: IndoorWorld, case: Case, seed: int, use_k: bool) -> tuple[float, float]:
+    t0 = time.perf_counter()
+    roadmap = Roadmap.build(world.space, world.planner, case.nodes,
+                            k=case.k if use_k else None,
+                            connection_distance=None if use_k else case.radius, seed=seed)
+    try:
+        length = query(roadmap, world.planner, np.array(case.start), np.array(case.goal)).length
+    except NoPathError:
+        length = float("nan")
+    return time.perf_counter() - t0, length
+
+
+@paused_gc
+def run_ompl(world: IndoorWorld, case: Case, seed: int) -> tuple[float, float, int]:
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    grid = world.inflated
+    occ_rows = grid.occupied.tolist()  # nested lists: the fastest look-up from Python
+    ox, oy = grid.origin
+    inv = 1.0 / grid.resolution
+    rows, cols = grid.rows, grid.cols
+
+    def valid(state) -> bool:
+        ix = int((state[0] - ox) * inv)
+        iy = int((state[1] - oy) * inv)
+        return 0 <= ix < cols and 0 <= iy < rows and not occ_rows[iy][ix]
+
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    for axis in range(2):
+        bounds.setLow(axis, float(world.space.low[axis]))
+        bounds.setHigh(axis, float(world.space.high[axis]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(valid)
+    si.setStateValidityCheckingResolution(0.5 * grid.resolution / space.getMaximumExtent())
+    si.setup()
+    start, goal = space.allocState(), space.allocState()
+    start[0], start[1] = case.start
+    goal[0], goal[1] = case.goal
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start, goal)
+    prm = og.PRM(si)
+    prm.setMaxNearestNeighbors(case.k)
+    prm.setProblemDefinition(pdef)
+    prm.setup()
+    t0 = time.perf_counter()
+    prm.constructRoadmap(ob.PlannerTerminationCondition(lambda: prm.milestoneCount() >= case.nodes))
+    status = prm.solve(ob.timedPlannerTerminationCondition(30.0))
+    elapsed = time.perf_counter() - t0
+    solved = str(status) == "Exact solution"
+    length = pdef.getSolutionPath().length() if solved else float("nan")
+    return elapsed, length, prm.milestoneCount()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="seeds per case (default 5)")
+    parser.add_argument("--quick", action="store_true", help="only the small case")
+    args = parser.parse_args(argv)
+    try:
+        import ompl  # noqa: F401
+    except ImportError:
+        print("OMPL's Python bindings are missing: pip install ompl (the dev extra has it)")
+        return 2
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    ou.RNG.setSeed(1)  # OMPL allows one seed per process, before any sampling
+    for case in CASES[:1] if args.quick else CASES:
+        world = IndoorWorld.load(scenes_dir() / case.map_file, case.robot_radius)
+        run_cargo(world, case, 0, True)  # warm caches and imports
+        ours_k, ours_r, theirs, len_ratio, ompl_nodes = [], [], [], [], []
+        for seed in range(args.repeats):
+            tk, lk = run_cargo(world, case, seed, True)
+            tr, _ = run_cargo(world, case, seed, False)
+            to, lo, milestones = run_ompl(world, case, seed)
+            ours_k.append(tk)
+            ours_r.append(tr)
+            theirs.append(to)
+            ompl_nodes.append(milestones)
+            if np.isfinite(lk) and np.isfinite(lo):
+                len_ratio.append(lk / lo)
+        med_k, med_r, med_o = (statistics.median(v) for v in (ours_k, ours_r, theirs))
+        print(f"== {case.name} (k={case.k}, robot radius {case.robot_radius} m, "
+              f"{args.repeats} seeds)")
+        print(f"  cargo_prm build+query, k={case.k}:        {med_k * 1e3:9.1f} ms")
+        print(f"  cargo_prm build+query, radius {case.radius:g} m:  {med_r * 1e3:9.1f} ms")
+        print(f"  OMPL PRM  build+query, k={case.k}:        {med_o * 1e3:9.1f} ms "
+              f"(milestones after solve: {int(np.median(ompl_nodes))})")
+        print(f"  speed-up (OMPL / cargo_prm, same k):      {med_o / med_k:9.1f} x")
+        if len_ratio:
+            print(f"  path length ratio (cargo_prm / OMPL):     {np.mean(len_ratio):9.3f} "
+                  f"(mean of {len(len_ratio)} seeds where both found a path)")
+        else:
+            print("  path length ratio: no seed where both found a path")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
