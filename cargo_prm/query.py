@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from cargo_prm.errors import InputError, NoPathError
@@ -138,7 +138,7 @@ def query(
     _check_endpoint(roadmap, planner, goal, "goal")
 
     n = roadmap.n_nodes
-    s, g = n, n + 1
+    s = n
     (s_ids, s_cost, s_rate), (g_ids, g_cost, g_rate), direct = _attach_both(
         roadmap, planner, start, goal
     )
@@ -148,56 +148,53 @@ def query(
     if g_ids.size == 0 and direct is None:
         raise NoPathError(_unattached_reason(roadmap, "goal", goal))
 
-    src = [roadmap.edges[:, 0], np.full(s_ids.size, s), g_ids]
-    dst = [roadmap.edges[:, 1], s_ids, np.full(g_ids.size, g)]
-    cost = [roadmap.cost, s_cost, g_cost]
-    rate = [roadmap.success_rate, s_rate, g_rate]
-    if not roadmap.directed:
-        src.append(roadmap.edges[:, 1])
-        dst.append(roadmap.edges[:, 0])
-        cost.append(roadmap.cost)
-        rate.append(roadmap.success_rate)
-    if direct is not None:
-        src.append(np.array([s]))
-        dst.append(np.array([g]))
-        cost.append(np.array([direct[0]]))
-        rate.append(np.array([direct[1]]))
-    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
-    cost_a, rate_a = np.concatenate(cost), np.concatenate(rate)
-    if objective == "cost":
-        weight = cost_a
-    else:
-        weight = -np.log(np.clip(rate_a, 1e-12, 1.0)) + 1e-9 * cost_a
-    weight = np.maximum(weight, 1e-12)
-    graph = coo_matrix((weight, (src_a, dst_a)), shape=(n + 2, n + 2)).tocsr()
-    dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True)
-    if not np.isfinite(dist[g]):
+    def edge_weight(cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        return _weights(objective, cost, rate)
+
+    # Dijkstra from the start over the roadmap plus one appended row (the start's edges); the
+    # goal's edges are added afterwards: best = min over goal edges of dist[node] + weight.
+    base = roadmap.graph(objective)
+    aug = csr_matrix(
+        (np.concatenate([base.data, edge_weight(s_cost, s_rate)]),
+         np.concatenate([base.indices, s_ids]),
+         np.append(base.indptr, base.indptr[-1] + s_ids.size)),
+        shape=(n + 1, n + 1),
+    )
+    dist, pred = dijkstra(aug, directed=True, indices=s, return_predecessors=True)
+    via = dist[g_ids] + edge_weight(g_cost, g_rate) if g_ids.size else np.empty(0)
+    best = int(np.argmin(via)) if via.size else -1
+    best_total = via[best] if via.size else np.inf
+    if direct is not None and edge_weight(np.array([direct[0]]),
+                                          np.array([direct[1]]))[0] <= best_total:
+        return Path(np.stack([start, goal]), np.array([-1, -1]), np.array([direct[0]]),
+                    np.array([direct[1]]))
+    if not np.isfinite(best_total):
         raise NoPathError(
             f"start and goal are not connected through the roadmap ({roadmap.n_nodes} nodes, "
             f"{roadmap.n_edges} edges, {roadmap.components()[0]} components); add nodes or "
             "raise the connection distance"
         )
-    order = [g]
+    order = [int(g_ids[best])]
     while order[-1] != s:
         order.append(int(pred[order[-1]]))
-    order.reverse()
-    ids = np.asarray(order, dtype=np.int64)
-    pts = np.concatenate([roadmap.nodes, start[None], goal[None]], axis=0)[ids]
-    leg_cost, leg_rate = _leg_values(n + 2, src_a, dst_a, cost_a, rate_a, ids, weight)
-    node_ids = np.where(ids >= n, -1, ids)
+    inner = np.asarray(order[::-1][1:], dtype=np.int64)  # roadmap nodes, first to last
+    edge_id = roadmap.edge_lookup(inner[:-1], inner[1:])
+    first = int(np.flatnonzero(s_ids == inner[0])[0])
+    leg_cost = np.concatenate([[s_cost[first]], roadmap.cost[edge_id], [g_cost[best]]])
+    leg_rate = np.concatenate([[s_rate[first]], roadmap.success_rate[edge_id], [g_rate[best]]])
+    pts = np.concatenate([start[None], roadmap.nodes[inner], goal[None]])
+    node_ids = np.concatenate([[-1], inner, [-1]])
     path = Path(pts, node_ids, leg_cost, leg_rate)
     return shortcut_smooth(path, planner) if smooth else path
 
 
-def _leg_values(n_total, src, dst, cost, rate, ids, weight):
-    """Cost and success rate of the edges the path uses (the cheapest among parallel edges)."""
-    on_path = np.isin(src, ids)  # only edges leaving a path vertex can be legs
-    src, dst, cost, rate, weight = (v[on_path] for v in (src, dst, cost, rate, weight))
-    key = src.astype(np.int64) * n_total + dst.astype(np.int64)
-    order = np.lexsort((weight, key))
-    want = ids[:-1] * n_total + ids[1:]
-    chosen = order[np.searchsorted(key[order], want)]
-    return cost[chosen], rate[chosen]
+def _weights(objective: str, cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """Dijkstra weights: edge cost, or -log(success rate) (ties broken by cost)."""
+    if objective == "cost":
+        weight = cost
+    else:
+        weight = -np.log(np.clip(rate, 1e-12, 1.0)) + 1e-9 * cost
+    return np.maximum(weight, 1e-12)
 
 
 def _unattached_reason(roadmap: Roadmap, name: str, point: np.ndarray) -> str:

@@ -195,6 +195,7 @@ class Roadmap:
         self.cost = np.concatenate([self.cost, cost[ok]])
         self.success_rate = np.concatenate([self.success_rate, rate[ok]])
         self._tree = None
+        self._graphs = {}
         self.stats = {
             "sample_s": t1 - t0,
             "neighbours_s": t2 - t1,
@@ -291,12 +292,34 @@ class Roadmap:
         coincident nodes stay connected in the sparse representation.
         """
         w = self.cost if weights is None else weights
-        w = np.maximum(w, 1e-12)
+        w = np.maximum(w, 1e-12)  # a zero would vanish from the sparse matrix
         src, dst = self.edges[:, 0], self.edges[:, 1]
         if not self.directed:
             src, dst, w = np.concatenate([src, dst]), np.concatenate([dst, src]), np.tile(w, 2)
         size = self.n_nodes + extra
         return csr_matrix((w, (src, dst)), shape=(size, size))
+
+    def graph(self, objective: str = "cost") -> csr_matrix:
+        """Cached (n, n) sparse matrix of Dijkstra weights for ``objective`` ("cost" or
+        "reliability"); undirected roadmaps get both directions."""
+        graphs = self.__dict__.setdefault("_graphs", {})
+        if objective not in graphs:
+            from cargo_prm.query import _weights
+
+            graphs[objective] = self.adjacency(_weights(objective, self.cost, self.success_rate))
+        return graphs[objective]
+
+    def edge_lookup(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        """Index into ``edges`` of each edge ``src[i] -> dst[i]`` (either order if undirected).
+
+        Raises ``KeyError`` if one of them is not an edge of the roadmap."""
+        graphs = self.__dict__.setdefault("_graphs", {})
+        if "edge_id" not in graphs:
+            graphs["edge_id"] = self.adjacency(np.arange(1, self.n_edges + 1, dtype=float))
+        ids = np.asarray(graphs["edge_id"][src, dst]).reshape(-1).astype(np.int64) - 1
+        if np.any(ids < 0):
+            raise KeyError("not an edge of the roadmap")
+        return ids
 
     def components(self) -> tuple[int, np.ndarray]:
         """Number of (weakly) connected components and each node's component label."""

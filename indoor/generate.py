@@ -168,11 +168,6 @@ def office_map(seed: int) -> np.ndarray:
         _fill(g, res, x_hi - half, x_hi + half, 20.0 + half, 40.0 - half, True)
         for y_lo, y_hi in CORRIDORS_EW:  # keep east-west corridors open across
             _fill(g, res, x_lo - half, x_hi + half, y_lo + half + res, y_hi - half - res, False)
-    # a few pillars in the east-west corridors
-    for y_lo, y_hi in CORRIDORS_EW:
-        for px in (15.0, 48.0, 84.0):
-            _fill(g, res, px - 0.2, px + 0.2, (y_lo + y_hi) / 2 - 0.2, (y_lo + y_hi) / 2 + 0.2,
-                  True)
     return g[::-1]
 
 

@@ -1,6 +1,7 @@
 """Grid collision checker: points by look-up, segments by exact cell traversal."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -59,6 +60,8 @@ def test_segments_match_exact_and_dense_oracles(occ, res, origin, ends):
     a = np.array(origin) + e[:, :2] * size
     b = np.array(origin) + e[:, 2:] * size
     ours = checker.segments_free(a, b)
+    # the compiled kernel and the vectorised numpy path agree exactly
+    assert np.array_equal(ours, GridChecker(grid, compiled=False).segments_free(a, b))
     for i in range(len(e)):
         if dense_oracle(checker, a[i], b[i]):
             assert not ours[i], "a sampled point of the segment is occupied but it was passed"
@@ -109,10 +112,11 @@ def test_segment_leaving_the_map_is_not_free():
     assert checker.segments_free(np.array([[0.0, 0.0]]), np.array([[4.0, 4.0]]))[0]
 
 
-def test_long_batches_match_small_batches():
+@pytest.mark.parametrize("compiled", [True, False])
+def test_long_batches_match_small_batches(compiled):
     rng = np.random.default_rng(3)
     occ = rng.random((200, 300)) < 0.02
-    checker = GridChecker(OccupancyMap(occ, 0.1))
+    checker = GridChecker(OccupancyMap(occ, 0.1), compiled=compiled)
     a = rng.uniform([0, 0], [30, 20], size=(3000, 2))
     b = rng.uniform([0, 0], [30, 20], size=(3000, 2))
     whole = checker.segments_free(a, b)
