@@ -57,19 +57,29 @@ class Path:
         return int(len(self.waypoints))
 
 
-def _check_endpoint(roadmap: Roadmap, planner: LocalPlanner, point: np.ndarray, name: str) -> None:
-    coords = ", ".join(f"{v:g}" for v in point)
-    if point.shape != (roadmap.space.dim,) or not np.all(np.isfinite(point)):
-        raise InputError(f"{name} must be {roadmap.space.dim} finite numbers, got ({coords})")
-    if not roadmap.space.contains(point[None])[0]:
-        lo = ", ".join(f"{v:g}" for v in roadmap.space.low)
-        hi = ", ".join(f"{v:g}" for v in roadmap.space.high)
-        raise InputError(f"{name} ({coords}) is outside the map, which spans ({lo}) to ({hi})")
-    if not planner.checker.points_free(point[None])[0]:
-        raise InputError(
-            f"{name} ({coords}) is inside an obstacle (or its inflation by the robot radius); "
-            "choose a free point"
-        )
+def _check_endpoints(roadmap: Roadmap, planner: LocalPlanner, start: np.ndarray,
+                     goal: np.ndarray) -> None:
+    """Start and goal must be finite, inside the space and collision-free (one batched check)."""
+    dim = roadmap.space.dim
+    pair = (("start", start), ("goal", goal))
+    for name, point in pair:
+        if point.shape != (dim,) or not np.all(np.isfinite(point)):
+            coords = ", ".join(f"{v:g}" for v in point)
+            raise InputError(f"{name} must be {dim} finite numbers, got ({coords})")
+    both = np.stack([start, goal])
+    inside = roadmap.space.contains(both)
+    free = planner.checker.points_free(both) if inside.all() else inside
+    for (name, point), is_inside, is_free in zip(pair, inside, free, strict=True):
+        coords = ", ".join(f"{v:g}" for v in point)
+        if not is_inside:
+            lo = ", ".join(f"{v:g}" for v in roadmap.space.low)
+            hi = ", ".join(f"{v:g}" for v in roadmap.space.high)
+            raise InputError(f"{name} ({coords}) is outside the map, which spans ({lo}) to ({hi})")
+        if not is_free:
+            raise InputError(
+                f"{name} ({coords}) is inside an obstacle (or its inflation by the robot "
+                "radius); choose a free point"
+            )
 
 
 def _neighbours(roadmap: Roadmap, point: np.ndarray) -> np.ndarray:
@@ -134,8 +144,7 @@ def query(
     roadmap._check_planner(planner)
     start = np.asarray(start, dtype=float).reshape(-1)
     goal = np.asarray(goal, dtype=float).reshape(-1)
-    _check_endpoint(roadmap, planner, start, "start")
-    _check_endpoint(roadmap, planner, goal, "goal")
+    _check_endpoints(roadmap, planner, start, goal)
 
     n = roadmap.n_nodes
     s = n

@@ -194,7 +194,6 @@ class Roadmap:
         self.edges = np.concatenate([self.edges, pairs[ok]], axis=0)
         self.cost = np.concatenate([self.cost, cost[ok]])
         self.success_rate = np.concatenate([self.success_rate, rate[ok]])
-        self._tree = None
         self._graphs = {}
         self.stats = {
             "sample_s": t1 - t0,
@@ -211,21 +210,22 @@ class Roadmap:
         r = self.params.connection_distance
         pts = self.space.scaled(self.nodes)
         n = len(pts)
+        self._tree = None
         if n < 2:
             return np.empty((0, 2), dtype=np.int64)
         new_idx = np.arange(first_new, n)
         if self.params.k is not None:
             tree = cKDTree(pts)
-            kk = min(self.params.k + 1, n)
+            self._tree = tree  # over all nodes: reused by queries
+            kk = min(self.params.k + 1, n)  # +1: each node finds itself first
             dist, nbr = tree.query(pts[new_idx], k=kk, distance_upper_bound=r)
-            dist = dist.reshape(len(new_idx), kk)
-            nbr = nbr.reshape(len(new_idx), kk)
             src = np.repeat(new_idx, kk)
             dst = nbr.reshape(-1)
             keep = np.isfinite(dist.reshape(-1)) & (dst != src) & (dst < n)
             pairs = np.stack([src[keep], dst[keep]], axis=1)
         else:
             new_tree = cKDTree(pts[first_new:])
+            self._tree = new_tree if first_new == 0 else None
             within_new = new_tree.query_pairs(r, output_type="ndarray").astype(np.int64)
             within_new += first_new
             if first_new > 0:
@@ -297,7 +297,10 @@ class Roadmap:
         if not self.directed:
             src, dst, w = np.concatenate([src, dst]), np.concatenate([dst, src]), np.tile(w, 2)
         size = self.n_nodes + extra
-        return csr_matrix((w, (src, dst)), shape=(size, size))
+        order = np.argsort(src, kind="stable")  # rows in order: build CSR arrays directly
+        indptr = np.zeros(size + 1, dtype=np.int32)
+        np.cumsum(np.bincount(src, minlength=size), out=indptr[1:])
+        return csr_matrix((w[order], dst[order].astype(np.int32), indptr), shape=(size, size))
 
     def graph(self, objective: str = "cost") -> csr_matrix:
         """Cached (n, n) sparse matrix of Dijkstra weights for ``objective`` ("cost" or
@@ -313,13 +316,21 @@ class Roadmap:
         """Index into ``edges`` of each edge ``src[i] -> dst[i]`` (either order if undirected).
 
         Raises ``KeyError`` if one of them is not an edge of the roadmap."""
+        src = np.asarray(src, dtype=np.int64)
+        dst = np.asarray(dst, dtype=np.int64)
+        if not self.directed:
+            src, dst = np.minimum(src, dst), np.maximum(src, dst)
         graphs = self.__dict__.setdefault("_graphs", {})
-        if "edge_id" not in graphs:
-            graphs["edge_id"] = self.adjacency(np.arange(1, self.n_edges + 1, dtype=float))
-        ids = np.asarray(graphs["edge_id"][src, dst]).reshape(-1).astype(np.int64) - 1
-        if np.any(ids < 0):
+        if "edge_order" not in graphs:
+            keys = self.edges[:, 0] * self.n_nodes + self.edges[:, 1]
+            order = np.argsort(keys, kind="stable")
+            graphs["edge_order"] = (keys[order], order)
+        keys, order = graphs["edge_order"]
+        want = src * self.n_nodes + dst
+        pos = np.minimum(np.searchsorted(keys, want), max(len(keys) - 1, 0))
+        if len(keys) == 0 or np.any(keys[pos] != want):
             raise KeyError("not an edge of the roadmap")
-        return ids
+        return order[pos]
 
     def components(self) -> tuple[int, np.ndarray]:
         """Number of (weakly) connected components and each node's component label."""

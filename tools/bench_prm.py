@@ -17,8 +17,8 @@ no radius option), so both use ``k`` nearest neighbours (k = 10, OMPL's default)
 MATLAB-style radius rule is timed as well, for reference.
 
 Cases: the 26 x 27 env2 map with 350 nodes and the 100 m x 60 m office with 10,000 nodes.
-Each timed run starts after a full garbage collection with the collector paused, as ``timeit``
-does, for both planners alike. Prints per case the median build + query time of each, the
+The garbage collector is paused during each timed run, as ``timeit`` does, for both planners
+alike. Prints per case the median build + query time of each, the
 time ratio (OMPL / cargo_prm) and the mean path-length ratio (cargo_prm / OMPL) over the seeds
 where both found a path.
 """
@@ -63,10 +63,9 @@ CASES = (
 
 
 def paused_gc(fn):
-    """Run ``fn`` after a full collection, with the garbage collector paused."""
+    """Run ``fn`` with the garbage collector paused (as ``timeit`` does)."""
 
     def wrapper(*args, **kwargs):
-        gc.collect()
         gc.disable()
         try:
             return fn(*args, **kwargs)
