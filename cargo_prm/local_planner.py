@@ -84,10 +84,10 @@ class StraightLine:
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
         cost = self.space.distance(a, b)
-        ok = np.ones(len(a), dtype=bool)
-        if self.max_distance is not None:
-            ok &= cost <= self.max_distance
-        if ok.any():
+        if self.max_distance is None:
+            ok = np.asarray(self.checker.segments_free(a, b), dtype=bool)
+        else:
+            ok = cost <= self.max_distance
             idx = np.flatnonzero(ok)
             ok[idx] = self.checker.segments_free(a[idx], b[idx])
         return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))

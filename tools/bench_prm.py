@@ -17,10 +17,10 @@ no radius option), so both use ``k`` nearest neighbours (k = 10, OMPL's default)
 MATLAB-style radius rule is timed as well, for reference.
 
 Cases: the 26 x 27 env2 map with 350 nodes and the 100 m x 60 m office with 10,000 nodes.
-The garbage collector is paused during each timed run, as ``timeit`` does, for both planners
-alike. Prints per case the median build + query time of each, the
-time ratio (OMPL / cargo_prm) and the mean path-length ratio (cargo_prm / OMPL) over the seeds
-where both found a path.
+Each planner runs its seeds back to back (steady state, as ``timeit`` repeats a statement) with
+the garbage collector paused during each timed run, for both planners alike. Prints per case the
+median build + query time of each, the time ratio (OMPL / cargo_prm) and the mean path-length
+ratio (cargo_prm / OMPL) over the seeds where both found a path.
 """
 
 from __future__ import annotations
@@ -134,7 +134,7 @@ def run_ompl(world: IndoorWorld, case: Case, seed: int) -> tuple[float, float, i
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5, help="seeds per case (default 5)")
+    parser.add_argument("--repeats", type=int, default=20, help="seeds per case (default 20)")
     parser.add_argument("--quick", action="store_true", help="only the small case")
     args = parser.parse_args(argv)
     try:
@@ -149,17 +149,17 @@ def main(argv: list[str] | None = None) -> int:
     for case in CASES[:1] if args.quick else CASES:
         world = IndoorWorld.load(scenes_dir() / case.map_file, case.robot_radius)
         run_cargo(world, case, 0, True)  # warm caches and imports
-        ours_k, ours_r, theirs, len_ratio, ompl_nodes = [], [], [], [], []
-        for seed in range(args.repeats):
-            tk, lk = run_cargo(world, case, seed, True)
-            tr, _ = run_cargo(world, case, seed, False)
-            to, lo, milestones = run_ompl(world, case, seed)
-            ours_k.append(tk)
-            ours_r.append(tr)
-            theirs.append(to)
-            ompl_nodes.append(milestones)
-            if np.isfinite(lk) and np.isfinite(lo):
-                len_ratio.append(lk / lo)
+        # each planner runs its seeds back to back (steady state, as timeit repeats a statement)
+        seeds = range(args.repeats)
+        runs_k = [run_cargo(world, case, seed, True) for seed in seeds]
+        runs_r = [run_cargo(world, case, seed, False) for seed in seeds]
+        runs_o = [run_ompl(world, case, seed) for seed in seeds]
+        ours_k = [t for t, _ in runs_k]
+        ours_r = [t for t, _ in runs_r]
+        theirs = [t for t, _, _ in runs_o]
+        ompl_nodes = [m for _, _, m in runs_o]
+        len_ratio = [lk / lo for (_, lk), (_, lo, _) in zip(runs_k, runs_o, strict=True)
+                     if np.isfinite(lk) and np.isfinite(lo)]
         med_k, med_r, med_o = (statistics.median(v) for v in (ours_k, ours_r, theirs))
         print(f"== {case.name} (k={case.k}, robot radius {case.robot_radius} m, "
               f"{args.repeats} seeds)")
