@@ -17,6 +17,8 @@ from cargo_prm.errors import CargoPrmError
 COMMANDS = {
     "indoor": ("indoor.cli", "plan on 2-D occupancy maps (PRM-SL)"),
     "roadmap": ("cargo_prm.roadmap_cli", "build and inspect roadmap files"),
+    "urban": ("urban.cli", "plan through city meshes and write waypoint missions"),
+    "mission": ("cargo_prm.mission_cli", "convert and inspect waypoint mission files"),
 }
 
 

@@ -1,0 +1,133 @@
+"""QGroundControl ``.plan`` files (JSON), written as QGroundControl writes them.
+
+Top level: ``fileType`` "Plan", ``version`` 1, ``groundStation``, ``mission``, ``geoFence`` and
+``rallyPoints``. The mission holds ``plannedHomePosition`` [lat, lon, alt AMSL] and ``items`` of
+type ``SimpleItem`` with ``command``, ``frame`` (3 = global, altitude relative to home),
+``params`` (7 numbers, NaN written as null), ``Altitude``, ``AltitudeMode`` (1 = relative),
+``AMSLAltAboveTerrain`` (null), ``autoContinue`` and ``doJumpId``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from cargo_prm.atomic import write_text_atomic
+from cargo_prm.errors import InputError
+from cargo_prm.missions.model import (
+    MAV_FRAME_GLOBAL,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    Home,
+    ItemKind,
+    Mission,
+    MissionItem,
+)
+
+MAV_FRAME_MISSION = 2
+MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_PX4 = 12
+RELATIVE_FRAMES = {MAV_FRAME_GLOBAL_RELATIVE_ALT, 6}  # 6: the deprecated _INT twin
+ABSOLUTE_FRAMES = {MAV_FRAME_GLOBAL, 5}
+
+
+def _params(item: MissionItem) -> list:
+    nan = math.nan
+    if item.kind is ItemKind.TAKEOFF:
+        head = [0.0, 0.0, 0.0, nan]
+    elif item.kind is ItemKind.WAYPOINT:
+        head = [item.hold_s, item.acceptance_radius, 0.0, nan]
+    elif item.kind is ItemKind.HOLD:
+        head = [item.hold_s, 0.0, 0.0, nan]
+    else:  # land
+        head = [0.0, 0.0, 0.0, nan]
+    return head + [item.lat, item.lon, item.alt]
+
+
+def _json_number(value: float):
+    return None if isinstance(value, float) and math.isnan(value) else value
+
+
+def to_plan_dict(mission: Mission) -> dict:
+    items = []
+    for jump_id, item in enumerate(mission.items, start=1):
+        if item.kind is ItemKind.RTL:
+            items.append({"autoContinue": True, "command": item.kind.command,
+                          "doJumpId": jump_id, "frame": MAV_FRAME_MISSION,
+                          "params": [0, 0, 0, 0, 0, 0, 0], "type": "SimpleItem"})
+            continue
+        items.append({
+            "AMSLAltAboveTerrain": None,
+            "Altitude": item.alt,
+            "AltitudeMode": 1,
+            "autoContinue": True,
+            "command": item.kind.command,
+            "doJumpId": jump_id,
+            "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            "params": [_json_number(v) for v in _params(item)],
+            "type": "SimpleItem",
+        })
+    home = mission.home
+    return {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": 15,
+            "firmwareType": MAV_AUTOPILOT_PX4,
+            "globalPlanAltitudeMode": 1,
+            "hoverSpeed": 5,
+            "items": items,
+            "plannedHomePosition": [home.lat, home.lon, home.alt_amsl],
+            "vehicleType": MAV_TYPE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+
+
+def write_plan(path: str | Path, mission: Mission) -> None:
+    write_text_atomic(path, json.dumps(to_plan_dict(mission), indent=4) + "\n")
+
+
+def read_plan(path: str | Path) -> Mission:
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path} is not a readable QGroundControl plan "
+                         f"({exc.__class__.__name__}); re-export it from QGroundControl") from None
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise InputError(f"{path} is not a QGroundControl plan (fileType must be \"Plan\")")
+    try:
+        mission = doc["mission"]
+        hlat, hlon, halt = (float(v) for v in mission["plannedHomePosition"][:3])
+        home = Home(hlat, hlon, halt)
+        raw_items = mission["items"]
+        items = [_read_item(raw, home) for raw in raw_items]
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InputError(f"{path} is a malformed plan ({exc.__class__.__name__}: {exc})") from None
+    return Mission(home, tuple(items), path.stem)
+
+
+def _read_item(raw: dict, home: Home) -> MissionItem:
+    if raw.get("type") != "SimpleItem":
+        raise InputError(f"item type {raw.get('type')!r} is not supported (only SimpleItem)")
+    kind = ItemKind.from_command(int(raw["command"]))
+    if kind is ItemKind.RTL:
+        return MissionItem(kind, home.lat, home.lon, 0.0)
+    params = [math.nan if v is None else float(v) for v in raw["params"]]
+    if len(params) != 7:
+        raise InputError("an item needs 7 params")
+    frame = int(raw["frame"])
+    lat, lon, alt = params[4], params[5], params[6]
+    if frame in ABSOLUTE_FRAMES:
+        alt -= home.alt_amsl
+    elif frame not in RELATIVE_FRAMES:
+        raise InputError(f"item frame {frame} is not supported (0, 3, 5, 6)")
+    hold = params[0] if kind in (ItemKind.WAYPOINT, ItemKind.HOLD) else 0.0
+    accept = params[1] if kind is ItemKind.WAYPOINT else 0.0
+    return MissionItem(kind, lat, lon, alt, hold_s=hold, acceptance_radius=accept)
