@@ -1,0 +1,160 @@
+"""``cargo-prm urban plan``: PRM-SL through a city mesh, written as a waypoint mission."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cargo_prm.cli_args import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    vector,
+)
+from cargo_prm.errors import InputError
+
+DEFAULT_NODES = 5000
+DEFAULT_CONNECTION_DISTANCE = 100.0
+MISSION_SUFFIXES = (".plan", ".waypoints", ".txt", ".kml", ".geojson")
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="urban_command", metavar="SUBCOMMAND",
+                                parser_class=type(parser))
+    sub.required = True
+    plan = sub.add_parser("plan", help="plan through a city mesh and write a mission",
+                          description="Build (or load) a 3-D roadmap in a city scene, plan from "
+                          "start to goal, write the mission and a picture.")
+    plan.add_argument("--scene", type=Path, help="scene mesh (.glb/.gltf/.obj/.stl/.ply/.off) "
+                      "with its sidecar (default: the shipped downtown)")
+    start = plan.add_mutually_exclusive_group()
+    start.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
+    start.add_argument("--start-geo", type=vector(3, "LAT,LON,ALT"),
+                       help="start as latitude, longitude (deg) and altitude (m AMSL)")
+    goal = plan.add_mutually_exclusive_group()
+    goal.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
+    goal.add_argument("--goal-geo", type=vector(3, "LAT,LON,ALT"),
+                      help="goal as latitude, longitude (deg) and altitude (m AMSL)")
+    plan.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+                      help=f"roadmap nodes (default {DEFAULT_NODES})")
+    rule = plan.add_mutually_exclusive_group()
+    rule.add_argument("--connection-distance", type=positive_float,
+                      help=f"metres (default {DEFAULT_CONNECTION_DISTANCE:g})")
+    rule.add_argument("--k", type=positive_int, help="connect k nearest neighbours instead")
+    plan.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
+                      help="allowed height above ground, metres (default 10,120)")
+    plan.add_argument("--seed", type=non_negative_int, default=0)
+    plan.add_argument("--roadmap", type=Path,
+                      help="roadmap file: loaded if it exists, otherwise built and saved there")
+    plan.add_argument("--no-smooth", dest="smooth", action="store_false",
+                      help="keep the raw roadmap path (default: shortcut-smoothed)")
+    plan.add_argument("--hold", type=non_negative_float, default=0.0,
+                      help="seconds to hover at the delivery point (default 0)")
+    plan.add_argument("--finish", choices=("land", "rtl"), default="land",
+                      help="land at the goal or return to launch (default land)")
+    plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, .geojson")
+    plan.add_argument("--plot", type=Path, help="picture of the plan (.png)")
+    plan.set_defaults(handler=run_plan)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    from cargo_prm.missions import mission_from_enu_path, write_mission
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from urban.collision import AltitudeBand
+    from urban.world import UrbanWorld
+
+    if args.out is not None and args.out.suffix.lower() not in MISSION_SUFFIXES:
+        raise InputError(f"mission output {args.out} must end in {', '.join(MISSION_SUFFIXES)}")
+    if args.plot is not None and args.plot.suffix.lower() != ".png":
+        raise InputError(f"plot output {args.plot} must end in .png")
+    band = AltitudeBand(*args.alt_band) if args.alt_band is not None else AltitudeBand()
+    t0 = time.perf_counter()
+    world = UrbanWorld.load(args.scene, band)
+    t_scene = time.perf_counter() - t0
+    start, goal = _endpoints(args, world)
+    _check_endpoint(world, start, "start")
+    _check_endpoint(world, goal, "goal")
+    planner = world.planner
+    if args.roadmap is not None and args.roadmap.exists():
+        roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
+        origin, t_build = f"loaded from {args.roadmap}", 0.0
+    else:
+        distance = None if args.k else (args.connection_distance or DEFAULT_CONNECTION_DISTANCE)
+        t1 = time.perf_counter()
+        roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
+                                k=args.k, seed=args.seed, meta=world.meta())
+        t_build = time.perf_counter() - t1
+        origin = "built"
+        if args.roadmap is not None:
+            roadmap.save(args.roadmap)
+            origin += f", saved to {args.roadmap}"
+    info = roadmap.summary()
+    rule = (f"k={info['k']}" if info["k"] is not None
+            else f"connection distance {info['connection_distance']:g} m")
+    print(f"scene     {world.scene.name}: {len(world.scene.faces)} triangles, origin "
+          f"{world.scene.origin[0]:.5f}, {world.scene.origin[1]:.5f}, band "
+          f"{band.min_height:g}-{band.max_height:g} m")
+    print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
+          f"components, {rule} ({origin})")
+    t2 = time.perf_counter()
+    try:
+        path = query(roadmap, planner, start, goal, smooth=args.smooth)
+    finally:
+        t_query = time.perf_counter() - t2
+        print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "
+              f"{t_query * 1e3:.1f} ms")
+    print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m")
+    if args.out is not None:
+        mission = mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
+                                        hold_s=args.hold, finish=args.finish,
+                                        name=f"{world.scene.name} delivery")
+        write_mission(args.out, mission)
+        print(f"wrote     {args.out} ({len(mission.items)} items)")
+    if args.plot is not None:
+        from urban.plot import plot_urban_plan
+
+        plot_urban_plan(args.plot, world.checker, roadmap, path,
+                        title=f"{world.scene.name}: {info['nodes']} nodes, {rule}, path "
+                              f"{path.length:.0f} m")
+        print(f"wrote     {args.plot}")
+    return 0
+
+
+def _endpoints(args: argparse.Namespace, world) -> tuple[np.ndarray, np.ndarray]:
+    given = [args.start, args.start_geo, args.goal, args.goal_geo]
+    if any(v is not None for v in given) and (
+            (args.start is None and args.start_geo is None)
+            or (args.goal is None and args.goal_geo is None)):
+        raise InputError("give both a start (--start or --start-geo) and a goal (--goal or "
+                         "--goal-geo)")
+    if all(v is None for v in given):
+        return world.default_endpoints()
+    start = args.start if args.start is not None else world.geo_to_enu(args.start_geo)
+    goal = args.goal if args.goal is not None else world.geo_to_enu(args.goal_geo)
+    return np.asarray(start, float), np.asarray(goal, float)
+
+
+def _check_endpoint(world, point: np.ndarray, name: str) -> None:
+    """Explain why a start or goal is invalid (band, outside the scene, inside a building)."""
+    checker, space = world.checker, world.space
+    coords = ", ".join(f"{v:.1f}" for v in point)
+    height = point[2] - world.scene.ground_z
+    band = checker.band
+    if height > band.max_height:
+        raise InputError(f"{name} ({coords}) is {height:.1f} m above ground, over the ceiling of "
+                         f"{band.max_height:g} m; lower it or raise --alt-band")
+    if height < band.min_height:
+        raise InputError(f"{name} ({coords}) is {height:.1f} m above ground, under the floor of "
+                         f"{band.min_height:g} m; raise it or lower --alt-band")
+    if not space.contains(point[None])[0]:
+        raise InputError(f"{name} ({coords}) is outside the scene's extent")
+    if checker.inside(np.stack([point, point - checker.vehicle.cable_length * np.eye(3)[2]])).any():
+        raise InputError(f"{name} ({coords}) is inside a building; choose a point in the open")
+    if not checker.points_free(point[None])[0]:
+        raise InputError(f"{name} ({coords}) is too close to a building for the vehicle and its "
+                         "load; move it away")

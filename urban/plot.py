@@ -1,0 +1,104 @@
+"""Pictures of an urban plan: building footprints (shaded by height), roadmap and path from
+above, and the path's height profile against the buildings beneath it (PNG, atomic)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from cargo_prm.atomic import write_bytes_atomic
+from cargo_prm.errors import InputError
+from cargo_prm.query import Path
+from cargo_prm.roadmap import Roadmap
+from urban.collision import UrbanChecker
+
+
+def _footprints(checker: UrbanChecker):
+    """Ground-level cap triangles (k, 3, 2) of every building and the building's height."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    scene = checker.scene
+    faces = scene.faces
+    n = len(scene.vertices)
+    rows = np.repeat(np.arange(len(faces)), 3)
+    graph = coo_matrix((np.ones(rows.size), (faces.reshape(-1), rows)),
+                       shape=(n, len(faces))).tocsr()
+    vertex_graph = graph @ graph.T  # vertices sharing a face
+    _, labels = connected_components(vertex_graph, directed=False)
+    height = np.zeros(labels.max() + 1)
+    np.maximum.at(height, labels, scene.vertices[:, 2] - scene.ground_z)
+    tri = scene.vertices[faces]
+    bottom = np.all(np.abs(tri[:, :, 2] - scene.ground_z) < 1e-6, axis=1)
+    return tri[bottom][:, :, :2], height[labels[faces[bottom, 0]]]
+
+
+def roof_profile(checker: UrbanChecker, xy: np.ndarray) -> np.ndarray:
+    """Height above ground of the highest surface below each (x, y) (0 over the street)."""
+    import open3d as o3d
+
+    top = checker.scene.bounds[1, 2] + 10.0
+    rays = np.column_stack([xy, np.full(len(xy), top), np.zeros((len(xy), 2)),
+                            -np.ones(len(xy))]).astype(np.float32)
+    hit = checker._raycast.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+    return np.where(np.isfinite(hit), top - hit - checker.scene.ground_z, 0.0)
+
+
+def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Roadmap | None,
+                    path: Path | None, title: str = "") -> None:
+    target = FilePath(target)
+    if target.suffix.lower() != ".png":
+        raise InputError(f"plot output {target} must end in .png")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    tris, heights = _footprints(checker)
+    fig, (top, side) = plt.subplots(2, 1, figsize=(10, 13), dpi=100,
+                                    gridspec_kw={"height_ratios": [3, 1]})
+    polys = PolyCollection(tris, array=heights, cmap="Greys", edgecolors="none")
+    polys.set_clim(-0.4 * float(heights.max()), max(float(heights.max()), 1.0))
+    top.add_collection(polys)
+    fig.colorbar(polys, ax=top, label="building height [m]", shrink=0.7)
+    if roadmap is not None and roadmap.n_edges:
+        segs = roadmap.nodes[roadmap.edges][:, :, :2]
+        top.add_collection(LineCollection(segs, colors="tab:blue", linewidths=0.1, alpha=0.12))
+    if path is not None:
+        top.plot(path.waypoints[:, 0], path.waypoints[:, 1], "-", color="tab:red", lw=2,
+                 label=f"path {path.length:.0f} m")
+        top.plot(*path.waypoints[0, :2], "o", color="tab:green", ms=8, label="start")
+        top.plot(*path.waypoints[-1, :2], "*", color="tab:red", ms=14, label="goal")
+        top.legend(loc="upper left", fontsize=8)
+        # height profile along the path
+        legs = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1)
+        s_nodes = np.r_[0, np.cumsum(legs)]
+        s = np.linspace(0, s_nodes[-1], 800)
+        xyz = np.column_stack([np.interp(s, s_nodes, path.waypoints[:, k]) for k in range(3)])
+        roofs = roof_profile(checker, xyz[:, :2])
+        g = checker.scene.ground_z
+        side.fill_between(s, 0, roofs, color="0.6", step="mid", label="buildings below")
+        side.plot(s, xyz[:, 2] - g, color="tab:red", label="quadrotor")
+        side.plot(s, xyz[:, 2] - g - checker.vehicle.cable_length, color="tab:orange", lw=0.8,
+                  label="load")
+        band = checker.band
+        side.axhspan(band.min_height, band.max_height, color="tab:green", alpha=0.06,
+                     label="altitude band")
+        side.set_xlabel("distance along path [m]")
+        side.set_ylabel("height above ground [m]")
+        side.legend(loc="upper right", fontsize=8)
+    lo, hi = checker.scene.bounds
+    top.set_xlim(lo[0], hi[0])
+    top.set_ylim(lo[1], hi[1])
+    top.set_aspect("equal")
+    top.set_xlabel("east [m]")
+    top.set_ylabel("north [m]")
+    top.set_title(title, fontsize=9)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    write_bytes_atomic(target, buffer.getvalue())
