@@ -53,6 +53,8 @@ def write_scene(out: Path, name: str, config: dict) -> dict:
         "up": "y",
         "scale": 1.0,
         "ground_z": 0.0,
+        "extent": [[-summary["n_blocks"] * summary["street_pitch"] / 2] * 2,
+                   [summary["n_blocks"] * summary["street_pitch"] / 2] * 2],
         "default_start": [*street_point(summary, si, sj), sz],
         "default_goal": [*street_point(summary, gi, gj), gz],
         "buildings": summary["buildings"],

@@ -32,7 +32,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--scene", type=Path, help="scene mesh (.glb/.gltf/.obj/.stl/.ply/.off) "
                       "with its sidecar (default: the shipped downtown)")
     start = plan.add_mutually_exclusive_group()
-    start.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
+    start.add_argument("--start", type=vector(3, "E,N,U"),
+                       help="start in scene ENU metres (--start=-5,3,30 for a negative value)")
     start.add_argument("--start-geo", type=vector(3, "LAT,LON,ALT"),
                        help="start as latitude, longitude (deg) and altitude (m AMSL)")
     goal = plan.add_mutually_exclusive_group()

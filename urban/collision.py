@@ -98,9 +98,9 @@ class UrbanChecker:
 
     # ------------------------------------------------------------------ space and queries
     def space(self, margin: float = 0.0) -> Space:
-        """The planning box: the scene's horizontal extent (plus ``margin`` metres) times the
-        altitude band above the ground."""
-        lo, hi = self.scene.bounds
+        """The planning box: the scene's horizontal planning extent (plus ``margin`` metres)
+        times the altitude band above the ground."""
+        lo, hi = self.scene.planning_extent
         g = self.scene.ground_z
         return Space(np.array([lo[0] - margin, lo[1] - margin, g + self.band.min_height]),
                      np.array([hi[0] + margin, hi[1] + margin, g + self.band.max_height]))

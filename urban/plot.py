@@ -90,7 +90,7 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
         side.set_xlabel("distance along path [m]")
         side.set_ylabel("height above ground [m]")
         side.legend(loc="upper right", fontsize=8)
-    lo, hi = checker.scene.bounds
+    lo, hi = checker.scene.planning_extent
     top.set_xlim(lo[0], hi[0])
     top.set_ylim(lo[1], hi[1])
     top.set_aspect("equal")

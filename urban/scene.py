@@ -9,6 +9,8 @@ Sidecar: ``<mesh>.json`` or ``<mesh>.toml`` beside the mesh (same stem). Keys, a
   specifies, else ``"z"``). Y-up meshes map (x, y, z) -> ENU (x, -z, y);
 * ``scale``: metres per mesh unit (default 1);
 * ``ground_z``: scene z of the ground (default: the lowest vertex);
+* ``extent``: ``[[xmin, ymin], [xmax, ymax]]``, the horizontal planning area in scene metres
+  (default: the mesh's horizontal bounds);
 * ``meshes``: more mesh files (paths relative to the sidecar) merged into the same scene;
 * ``name``: a label.
 
@@ -41,6 +43,8 @@ class Scene:
         ground_z: z of the ground plane.
         name: label; source: the mesh file(s).
         watertight: every connected part is closed, so inside tests are meaningful.
+        extent: (2, 2) horizontal planning area [[xmin, ymin], [xmax, ymax]], or None for the
+            mesh's horizontal bounds.
     """
 
     vertices: np.ndarray
@@ -50,12 +54,18 @@ class Scene:
     name: str = ""
     source: str = ""
     watertight: bool = True
+    extent: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def bounds(self) -> np.ndarray:
         """(2, 3) lower and upper corner of the mesh."""
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    @property
+    def planning_extent(self) -> np.ndarray:
+        """(2, 2) horizontal area [[xmin, ymin], [xmax, ymax]] where planning happens."""
+        return self.bounds[:, :2] if self.extent is None else self.extent
 
     def trimesh(self):
         import trimesh
@@ -170,13 +180,23 @@ def load_scene(path: str | Path) -> Scene:
     all_faces = all_faces[area > 1e-12]
     if np.any(np.ptp(vertices, axis=0)[:2] <= 0):
         raise InputError(f"scene mesh {path} is degenerate: it has no horizontal extent")
+    import trimesh
+
+    merged = trimesh.Trimesh(vertices, all_faces, process=False)
+    merged.merge_vertices()  # STL and friends repeat vertices per triangle
+    vertices = np.asarray(merged.vertices, dtype=float)
+    all_faces = np.asarray(merged.faces, dtype=np.int64)
     ground = float(meta.get("ground_z", vertices[:, 2].min()))
     scene = Scene(vertices, all_faces, origin, ground, str(meta.get("name", path.stem)),
                   ", ".join(str(f) for f in files))
-    import trimesh
-
-    scene.watertight = bool(trimesh.Trimesh(vertices, all_faces, process=True).is_watertight) \
-        if len(all_faces) < 200_000 else False
-    if not scene.watertight:
-        scene.watertight = all(part.is_watertight for part in scene.buildings())
+    scene.watertight = bool(merged.is_watertight)
+    if "extent" in meta:
+        try:
+            extent = np.asarray(meta["extent"], dtype=float).reshape(2, 2)
+        except (TypeError, ValueError):
+            raise InputError(f"scene sidecar {sidecar}: extent must be [[xmin, ymin], "
+                             "[xmax, ymax]]") from None
+        if not (np.all(np.isfinite(extent)) and np.all(extent[1] > extent[0])):
+            raise InputError(f"scene sidecar {sidecar}: extent must have xmax > xmin, ymax > ymin")
+        scene.extent = extent
     return scene

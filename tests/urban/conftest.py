@@ -1,0 +1,28 @@
+import numpy as np
+import pytest
+import trimesh
+
+from urban.scene import Scene
+
+
+def box_scene(boxes, ground_z=0.0):
+    """A scene of axis-aligned boxes given as (xmin, ymin, zmin, xmax, ymax, zmax)."""
+    parts = []
+    for b in boxes:
+        lo, hi = np.array(b[:3], float), np.array(b[3:], float)
+        m = trimesh.creation.box(extents=hi - lo)
+        m.apply_translation((lo + hi) / 2)
+        parts.append(m)
+    merged = trimesh.util.concatenate(parts)
+    return Scene(np.asarray(merged.vertices), np.asarray(merged.faces, dtype=np.int64),
+                 (47.0, 8.0, 400.0), ground_z, "boxes", "test")
+
+
+@pytest.fixture
+def city_scene():
+    # a 20 m tall building, a thin 0.1 m wall, and a wide block, on a 200 m square lot
+    return box_scene([(-100, -100, 0, -98, -98, 1),  # corner posts give the scene its extent
+                      (98, 98, 0, 100, 100, 1),
+                      (0, 0, 0, 20, 20, 20),
+                      (40, -50, 0, 40.1, 50, 60),
+                      (-60, 30, 0, -20, 60, 35)])

@@ -1,0 +1,125 @@
+"""``cargo-prm urban plan`` and ``cargo-prm mission`` end to end, and their bad inputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cargo_prm.cli import main
+from cargo_prm.missions import read_mission
+from cargo_prm.resources import scenes_dir
+
+DOWNTOWN = str(scenes_dir() / "urban" / "downtown.glb")
+BLOCK = str(scenes_dir() / "urban" / "training_block.glb")
+
+
+def run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(err):
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_plan_on_downtown_writes_a_flyable_mission(tmp_path, capsys):
+    out, plot = tmp_path / "m.plan", tmp_path / "p.png"
+    code, text, err = run(capsys, "urban", "plan", "--scene", DOWNTOWN, "--nodes", "1500",
+                          "--connection-distance", "150", "--out", str(out), "--plot", str(plot),
+                          "--hold", "5")
+    assert code == 0, err
+    mission = read_mission(out)
+    kinds = [it.kind.value for it in mission.items]
+    assert kinds[0] == "takeoff" and kinds[-2:] == ["hold", "land"]
+    meta = json.loads((scenes_dir() / "urban" / "downtown.json").read_text())
+    enu = mission.to_enu((47.3769, 8.5417, 408.0))
+    assert np.allclose(enu[0], meta["default_start"], atol=0.01)
+    assert np.allclose(enu[-3], meta["default_goal"], atol=0.01)
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert "path" in text and "query" in text
+
+
+def test_geodetic_endpoints_and_every_mission_format(tmp_path, capsys):
+    from cargo_prm.missions.geo import enu_to_geodetic
+
+    lat, lon, alt = enu_to_geodetic(-36.0, -36.0, 15.0, 47.39, 8.515, 410.0)  # a street corner
+    for suffix in (".waypoints", ".kml", ".geojson"):
+        out = tmp_path / f"m{suffix}"
+        code, _, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "300",
+                           "--connection-distance", "30", f"--start-geo={lat},{lon},{alt}",
+                           "--goal", "36,36,20", "--out", str(out), "--finish", "rtl")
+        assert code == 0, err
+        mission = read_mission(out)
+        assert mission.items[0].lat == pytest.approx(float(lat), abs=1e-7)
+        assert mission.items[0].alt == pytest.approx(15.0, abs=0.01)
+        assert mission.items[-1].kind.value == "rtl"
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--scene", "/nope/city.glb"], "does not exist"),
+    (["--scene", "{text}"], "not a readable mesh|empty"),
+    (["--scene", "{empty}"], "empty|readable"),
+    (["--start", "{inside}", "--goal", "0,0,30"], "inside a building"),
+    (["--goal", "0,0,500", "--start=-600,-600,30"], "over the ceiling"),
+    (["--goal", "0,0,2", "--start=-600,-600,30"], "under the floor"),
+    (["--out", "mission.docx"], "must end in"),
+    (["--alt-band", "50,20"], "altitude band"),
+    (["--start", "1,2"], "E,N,U"),
+    (["--start", "0,0,30"], "give both"),
+])
+def test_bad_input_one_line_exit_2_no_output(tmp_path, capsys, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "junk").mkdir()
+    text = tmp_path / "junk" / "city.obj"
+    text.write_text("hello\n")
+    empty = tmp_path / "junk" / "empty.stl"
+    empty.write_bytes(b"")
+    from urban.scene import load_scene
+
+    scene = load_scene(DOWNTOWN)
+    big = scene.buildings()[0]
+    inside = big.bounds.mean(axis=0)
+    inside[2] = 15.0
+    fill = {"{text}": str(text), "{empty}": str(empty),
+            "{inside}": ",".join(f"{v:.2f}" for v in inside)}
+    argv = ["urban", "plan", "--nodes", "200", "--out", "m.plan"]
+    argv += [fill.get(a, a) for a in args]
+    if "--out" in args:
+        argv = ["urban", "plan", "--nodes", "200"] + [fill.get(a, a) for a in args]
+    code, _, err = run(capsys, *argv)
+    assert code == 2, err
+    assert pytest.importorskip("re").search(message, one_line(err))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["junk"]
+
+
+def test_mission_convert_and_info(tmp_path, capsys):
+    plan = tmp_path / "m.plan"
+    assert run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "300",
+               "--connection-distance", "30", "--out", str(plan))[0] == 0
+    for suffix in (".waypoints", ".kml", ".geojson", ".plan"):
+        target = tmp_path / f"c{suffix}"
+        code, out, err = run(capsys, "mission", "convert", str(plan), str(target))
+        assert code == 0, err
+        assert read_mission(target).close_to(read_mission(plan))
+    code, out, _ = run(capsys, "mission", "info", str(tmp_path / "c.kml"))
+    assert code == 0 and "takeoff" in out and "home" in out
+
+
+def test_mission_commands_refuse_bad_files(tmp_path, capsys):
+    bad = tmp_path / "bad.plan"
+    bad.write_text('{"fileType": "Plan", "mission": {"items": [')
+    code, _, err = run(capsys, "mission", "info", str(bad))
+    assert code == 2 and "not a readable" in one_line(err)
+    good = tmp_path / "g.waypoints"
+    good.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.0\t8.0\t400\t1\n1\t0\t3\t22\t0\n")
+    code, _, err = run(capsys, "mission", "convert", str(good), str(tmp_path / "x.kml"))
+    assert code == 2 and "expected 12 fields" in one_line(err)
+    assert not (tmp_path / "x.kml").exists()
+    code, _, err = run(capsys, "mission", "convert", str(good), str(tmp_path / "x.doc"))
+    assert code == 2 and "unknown extension" in one_line(err)
