@@ -25,6 +25,10 @@ setup: $(STAMP)
 demo: setup
 	mkdir -p out
 	$(BIN)/cargo-prm indoor plan --out out/path.csv --plot out/plan.png
+	$(BIN)/cargo-prm urban plan --hold 10 --out out/mission.plan --plot out/urban.png
+	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.waypoints
+	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.kml
+	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.geojson
 
 test: setup
 	$(BIN)/ruff check .
@@ -35,12 +39,14 @@ lint: setup
 
 bench: setup
 	$(BIN)/python tools/bench_prm.py
+	$(BIN)/python tools/bench_urban.py
 
 table: setup
 	$(BIN)/python tools/table_connection_distance.py
 
 maps: setup
 	$(BIN)/python tools/make_indoor_maps.py
+	$(BIN)/python tools/make_city.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

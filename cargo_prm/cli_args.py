@@ -17,44 +17,37 @@ class OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def positive_int(text: str) -> int:
+def _number(text: str, kind: type, minimum: float, strict: bool):
+    """Parse ``text`` as ``kind`` (int or float), finite and > (strict) or >= ``minimum``."""
     try:
-        value = int(text)
+        value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+        what = "a whole number" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    ok = math.isfinite(value) and (value > minimum if strict else value >= minimum)
+    if not ok:
+        if kind is int:
+            need = f"at least {minimum + 1}" if strict else f"at least {minimum}"
+        else:
+            need = "a positive finite number" if strict else "a non-negative finite number"
+        raise argparse.ArgumentTypeError(f"{text!r} must be {need}")
     return value
+
+
+def positive_int(text: str) -> int:
+    return _number(text, int, 0, strict=True)
 
 
 def non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
-    return value
+    return _number(text, int, 0, strict=False)
 
 
 def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive finite number")
-    return value
+    return _number(text, float, 0.0, strict=True)
 
 
 def non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a non-negative finite number")
-    return value
+    return _number(text, float, 0.0, strict=False)
 
 
 def vector(dim: int, what: str = "X,Y"):

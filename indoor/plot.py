@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path as FilePath
 
 import numpy as np
 
-from cargo_prm.atomic import write_bytes_atomic
-from cargo_prm.errors import InputError
+from cargo_prm.plotting import check_png_target, pyplot, save_png
 from cargo_prm.query import Path
 from cargo_prm.roadmap import Roadmap
 from indoor.occupancy import OccupancyMap
@@ -25,13 +23,8 @@ def plot_plan(
     title: str = "",
 ) -> None:
     """Draw the map (obstacles black, inflation grey), roadmap edges, nodes and the path."""
-    target = FilePath(target)
-    if target.suffix.lower() != ".png":
-        raise InputError(f"plot output {target} must end in .png")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    target = check_png_target(target)
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     shade = np.where(raw.occupied, 1.0, np.where(inflated.occupied, 0.35, 0.0))
@@ -59,8 +52,4 @@ def plot_plan(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    write_bytes_atomic(target, buffer.getvalue())
+    save_png(fig, target)

@@ -3,13 +3,11 @@ above, and the path's height profile against the buildings beneath it (PNG, atom
 
 from __future__ import annotations
 
-import io
 from pathlib import Path as FilePath
 
 import numpy as np
 
-from cargo_prm.atomic import write_bytes_atomic
-from cargo_prm.errors import InputError
+from cargo_prm.plotting import check_png_target, pyplot, save_png
 from cargo_prm.query import Path
 from cargo_prm.roadmap import Roadmap
 from urban.collision import UrbanChecker
@@ -48,13 +46,8 @@ def roof_profile(checker: UrbanChecker, xy: np.ndarray) -> np.ndarray:
 
 def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Roadmap | None,
                     path: Path | None, title: str = "") -> None:
-    target = FilePath(target)
-    if target.suffix.lower() != ".png":
-        raise InputError(f"plot output {target} must end in .png")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    target = check_png_target(target)
+    plt = pyplot()
     from matplotlib.collections import LineCollection, PolyCollection
 
     tris, heights = _footprints(checker)
@@ -97,8 +90,4 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     top.set_xlabel("east [m]")
     top.set_ylabel("north [m]")
     top.set_title(title, fontsize=9)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    write_bytes_atomic(target, buffer.getvalue())
+    save_png(fig, target)
