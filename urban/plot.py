@@ -53,8 +53,11 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     tris, heights = _footprints(checker)
     fig, (top, side) = plt.subplots(2, 1, figsize=(10, 13), dpi=100,
                                     gridspec_kw={"height_ratios": [3, 1]})
-    polys = PolyCollection(tris, array=heights, cmap="Greys", edgecolors="none")
-    polys.set_clim(-0.4 * float(heights.max()), max(float(heights.max()), 1.0))
+    from matplotlib.colors import LinearSegmentedColormap
+
+    greys = LinearSegmentedColormap.from_list("roofs", ["0.82", "0.0"])
+    polys = PolyCollection(tris, array=heights, cmap=greys, edgecolors="none")
+    polys.set_clim(0.0, max(float(heights.max()), 1.0))
     top.add_collection(polys)
     fig.colorbar(polys, ax=top, label="building height [m]", shrink=0.7)
     if roadmap is not None and roadmap.n_edges:
