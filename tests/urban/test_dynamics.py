@@ -1,0 +1,137 @@
+"""Physics of the quadrotor with a slung load: invariants, known periods, batching, slack."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from urban.dynamics import (
+    ACC,
+    CABLE,
+    DEFAULT_DT,
+    E3,
+    OMEGA,
+    QuadLoadParams,
+    energy,
+    hover_state,
+    rollout,
+    step,
+    swing_angle,
+)
+
+P = QuadLoadParams()
+
+
+def tilted(batch, angle, p=P):
+    s = hover_state(batch)
+    s[:, CABLE] = [np.sin(angle), 0.0, -np.cos(angle)]
+    return s
+
+
+def period_of(signal, dt):
+    """Mean period from upward zero crossings (linear interpolation)."""
+    idx = np.flatnonzero((signal[:-1] < 0) & (signal[1:] >= 0))
+    t = (idx + (-signal[idx] / (signal[idx + 1] - signal[idx]))) * dt
+    return float(np.mean(np.diff(t)))
+
+
+def test_held_pivot_small_swing_period():
+    p = replace(P, coupled=False)
+    states, _ = rollout(tilted(1, np.deg2rad(2.0)), np.zeros((1, 3)), p, 10.0)
+    expected = 2 * np.pi * np.sqrt(p.cable_length / p.g)
+    assert period_of(states[:, 0, 6], DEFAULT_DT) == pytest.approx(expected, rel=0.01)
+    assert np.allclose(states[:, 0, :3], 0.0)  # the pivot is held
+
+
+def test_coupled_quadrotor_under_hover_thrust_period():
+    states, _ = rollout(tilted(1, np.deg2rad(2.0)), np.zeros((1, 3)), P, 10.0)
+    expected = 2 * np.pi * np.sqrt(P.m_quad * P.cable_length / (P.m_total * P.g))
+    assert period_of(states[:, 0, 6], DEFAULT_DT) == pytest.approx(expected, rel=0.01)
+    # the quadrotor swings against the load: the centre of mass stays put
+    com = (P.m_quad * states[:, 0, :3] + P.m_load * (states[:, 0, :3] + P.cable_length *
+                                                     states[:, 0, CABLE])) / P.m_total
+    assert np.abs(com - com[0]).max() < 1e-9
+
+
+def test_energy_is_conserved_without_input_or_drag():
+    s = tilted(1, np.deg2rad(25.0))
+    s[:, OMEGA] = [0.0, 0.8, 0.0]
+    s[:, 3:6] = [0.5, -0.3, 0.2]
+    states, _ = rollout(s, np.zeros((1, 3)), P, 10.0, DEFAULT_DT)
+    hover = P.m_total * P.g * E3
+    e = energy(states[:, 0], P, force=hover[None])
+    assert np.max(np.abs(e - e[0])) / abs(e[0]) < 1e-6
+
+
+def test_cable_stays_unit_length_and_omega_normal():
+    s = tilted(3, np.deg2rad(30.0))
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        s, _ = step(s, rng.uniform(-6, 6, (3, 3)), P)
+    assert np.allclose(np.linalg.norm(s[:, CABLE], axis=1), 1.0, atol=1e-12)
+    assert np.allclose(np.sum(s[:, CABLE] * s[:, OMEGA], axis=1), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("coupled", [True, False])
+def test_steady_acceleration_gives_swing_atan_a_over_g(coupled):
+    p = replace(P, coupled=coupled)
+    a = 2.5
+    theta = np.arctan(a / p.g)
+    s = tilted(1, -theta)  # the load trails behind (-x) when accelerating towards +x
+    s[:, ACC] = [a, 0.0, 0.0]
+    states, _ = rollout(s, np.array([[a, 0.0, 0.0]]), p, 5.0)
+    assert np.abs(swing_angle(states[:, 0]) - theta).max() < 1e-9
+    assert states[-1, 0, 3] == pytest.approx(a * 5.0, rel=1e-9)
+
+
+def test_batched_equals_sequential():
+    rng = np.random.default_rng(1)
+    s = tilted(6, 0.2)
+    s[:, OMEGA] = rng.normal(0, 0.5, (6, 3))
+    s[:, OMEGA] -= np.sum(s[:, OMEGA] * s[:, CABLE], 1, keepdims=True) * s[:, CABLE]
+    cmds = rng.uniform(-5, 5, (200, 6, 3))
+    wind = rng.normal(0, 2, (6, 3))
+    p = replace(P, drag_quad=0.2, drag_load=0.05)
+    batch = s.copy()
+    single = [s[i:i + 1].copy() for i in range(6)]
+    for k in range(200):
+        batch, _ = step(batch, cmds[k], p, wind=wind)
+        for i in range(6):
+            single[i], _ = step(single[i], cmds[k, i:i + 1], p, wind=wind[i:i + 1])
+    assert np.abs(batch - np.concatenate(single)).max() < 1e-12
+
+
+def test_rk4_step_converges():
+    """DEFAULT_DT is the largest power-of-two step within 1e-6 of a step eight times smaller."""
+    rng = np.random.default_rng(5)
+    cmds = rng.uniform(-6, 6, (10, 1, 3))  # 5 s, a new command every 0.5 s
+    p = replace(P, drag_quad=0.1, drag_load=0.02)
+
+    def fly(dt):
+        s = tilted(1, 0.1)
+        per = int(round(0.5 / dt))
+        for c in cmds:
+            for _ in range(per):
+                s, _ = step(s, c, p, dt)
+        return s
+
+    ref = fly(DEFAULT_DT / 8)
+    err = {k: np.abs(fly(DEFAULT_DT * k) - ref).max() for k in (0.5, 1, 2)}
+    assert err[1] < 1e-6 < err[2]
+    assert err[1] / err[0.5] > 8  # fourth order: ~16 expected
+
+
+def test_tension_positive_in_normal_manoeuvres_and_slack_detected():
+    rng = np.random.default_rng(3)
+    s = hover_state(16)
+    low = np.inf
+    for _ in range(2000):  # 5 s of random commands within the acceleration bounds
+        s, t = step(s, rng.uniform(-6, 6, (16, 3)), P)
+        low = min(low, t.min())
+    assert low > 0
+    # the load swung above the quadrotor and nearly at rest: the rigid-cable model would need
+    # the cable to push; step reports the negative tension instead of hiding it
+    s = tilted(2, np.deg2rad(120.0))
+    s[1, CABLE] = -E3
+    _, t = step(s, np.zeros((2, 3)), P)
+    assert t[0] < 0 < t[1]
