@@ -1,0 +1,153 @@
+#!/usr/bin/env python3
+"""Train the swing-free RL policy with stable-baselines3 and export it as a plain torch actor.
+
+    python tools/train_swingfree.py [--algo sac|td3] [--steps 400000] [--seed 1]
+                                    [--out urban/policies/swingfree_sac]
+
+Trains on the batched ``SwingFreeVecEnv`` (sensor and actuation noise, steady wind), evaluates
+the deterministic policy on 200 fixed tasks every ``--eval-every`` steps, keeps the best, and
+writes ``<out>.pt`` (state_dict), ``<out>.json`` (model card data: algorithm, command, seed,
+hyper-parameters, evaluation history) and ``<out>_curve.png`` / ``<out>_curve.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cargo_prm.atomic import write_text_atomic  # noqa: E402
+from urban.swingfree import SwingFreeSim, TaskConfig  # noqa: E402
+
+
+def evaluate(act, n_tasks: int = 200, seed: int = 12345, task: TaskConfig | None = None):
+    """Fly ``n_tasks`` seeded tasks in one batch; success rate, violations, mean time."""
+    task = task or TaskConfig()
+    sim = SwingFreeSim(n_tasks, task=task)
+    rng = np.random.default_rng(seed)
+    obs = sim.reset(np.zeros((n_tasks, 3)), sim.random_goals(n_tasks, rng), rng)
+    done = np.zeros(n_tasks, dtype=bool)
+    result = np.zeros(n_tasks, dtype=int)  # 1 success, 2 violation, 3 timeout
+    t_end = np.zeros(n_tasks)
+    while not done.all():
+        obs, _, success, violation, truncated = sim.step(act(obs))
+        for code, mask in ((1, success), (2, violation), (3, truncated)):
+            new = mask & ~done
+            result[new] = code
+            t_end[new] = sim.t[new]
+            done |= new
+    return {"success": float(np.mean(result == 1)), "violations": int(np.sum(result == 2)),
+            "timeouts": int(np.sum(result == 3)),
+            "mean_time": float(np.mean(t_end[result == 1])) if np.any(result == 1) else None}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+    from stable_baselines3 import SAC, TD3
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from urban.policy import TorchPolicy, export_sb3_actor
+    from urban.swingfree_env import SwingFreeVecEnv
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algo", choices=("sac", "td3"), default="sac")
+    parser.add_argument("--steps", type=int, default=400_000)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--envs", type=int, default=16)
+    parser.add_argument("--eval-every", type=int, default=25_000)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    out = args.out or Path(f"urban/policies/swingfree_{args.algo}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    hidden = [128, 128]
+    env = SwingFreeVecEnv(args.envs, seed=args.seed)
+    common = dict(learning_rate=1e-3, buffer_size=300_000, batch_size=256, gamma=0.98,
+                  train_freq=1, gradient_steps=max(1, args.envs // 4), learning_starts=5_000,
+                  policy_kwargs=dict(net_arch=hidden), seed=args.seed, verbose=0, device="cpu")
+    if args.algo == "sac":
+        model = SAC("MlpPolicy", env, tau=0.01, **common)
+    else:
+        noise = NormalActionNoise(np.zeros(3), 0.2 * np.ones(3))
+        model = TD3("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
+
+    history: list[dict] = []
+    best = {"score": -np.inf}
+    t_start = time.time()
+
+    class Evaluate(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.next_eval = args.eval_every
+            self.successes: list[float] = []
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "is_success" in info:
+                    self.successes.append(float(info["is_success"]))
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += args.eval_every
+                actor = export_sb3_actor(self.model, hidden)
+                policy = TorchPolicy(actor, {})
+                stats = evaluate(policy.act)
+                recent = self.successes[-500:]
+                row = {"steps": self.num_timesteps, "minutes": (time.time() - t_start) / 60,
+                       "train_success": float(np.mean(recent)) if recent else 0.0, **stats}
+                history.append(row)
+                print(json.dumps(row), flush=True)
+                score = stats["success"] - 0.01 * stats["violations"] - \
+                    0.001 * (stats["mean_time"] or 100)
+                if score > best["score"]:
+                    best.update(score=score, state=actor.state_dict(), row=row)
+            return True
+
+    model.learn(total_timesteps=args.steps, callback=Evaluate())
+    torch.save(best["state"], out.with_suffix(".pt"))
+    command = "python tools/train_swingfree.py " + " ".join(argv if argv is not None
+                                                             else sys.argv[1:])
+    meta = {"obs_dim": 12, "act_dim": 3, "hidden": hidden, "activation": "relu",
+            "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
+            "steps": args.steps, "envs": args.envs, "command": command.strip(),
+            "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
+            "selected": best["row"], "history": history,
+            "stable_baselines3": __import__("stable_baselines3").__version__,
+            "torch": torch.__version__}
+    write_text_atomic(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+    with open(str(out) + "_curve.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(history[0]))
+        writer.writeheader()
+        writer.writerows(history)
+    _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper())
+    print(f"wrote {out.with_suffix('.pt')} (best at {best['row']['steps']} steps: "
+          f"{best['row']['success']:.1%} success)")
+    return 0
+
+
+def _plot_curve(history: list[dict], target: Path, algo: str) -> None:
+    from cargo_prm.plotting import pyplot, save_png
+
+    plt = pyplot()
+    steps = [h["steps"] for h in history]
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    ax.plot(steps, [h["success"] for h in history], "-o", label="eval success (200 tasks)")
+    ax.plot(steps, [h["train_success"] for h in history], "-", label="training episodes")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(f"{algo} swing-free policy: learning curve")
+    ax.legend()
+    save_png(fig, target)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

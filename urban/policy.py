@@ -1,0 +1,86 @@
+"""Trained swing-free policies as plain torch modules.
+
+A policy ships as ``<name>.pt`` (a torch ``state_dict``, loaded with ``weights_only=True``) and
+``<name>.json`` (architecture, training command, seed, metrics). No pickle is ever loaded.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cargo_prm.errors import InputError
+
+POLICY_DIR = Path(__file__).resolve().parent / "policies"
+DEFAULT_POLICY = POLICY_DIR / "swingfree_sac"
+
+
+def build_actor(obs_dim: int, act_dim: int, hidden: list[int]):
+    """MLP with ReLU hidden layers and a tanh output (the deterministic SAC/TD3 actor)."""
+    import torch.nn as nn
+
+    layers, last = [], obs_dim
+    for width in hidden:
+        layers += [nn.Linear(last, width), nn.ReLU()]
+        last = width
+    layers += [nn.Linear(last, act_dim), nn.Tanh()]
+    return nn.Sequential(*layers)
+
+
+class TorchPolicy:
+    """Batched deterministic actor: ``act(obs (B, k)) -> actions (B, m)`` in [-1, 1]."""
+
+    def __init__(self, actor, meta: dict, name: str = "rl"):
+        import torch
+
+        self.actor = actor.eval()
+        self.meta = meta
+        self.name = name
+        self._torch = torch
+
+    @classmethod
+    def load(cls, stem: str | Path = DEFAULT_POLICY) -> TorchPolicy:
+        import torch
+
+        stem = Path(stem)
+        stem = stem.with_suffix("") if stem.suffix in (".pt", ".json") else stem
+        weights, meta_path = stem.with_suffix(".pt"), stem.with_suffix(".json")
+        if not weights.is_file() or not meta_path.is_file():
+            raise InputError(f"policy {stem} needs {weights.name} and {meta_path.name}; train "
+                             "one with tools/train_swingfree.py")
+        try:
+            meta = json.loads(meta_path.read_text())
+            actor = build_actor(int(meta["obs_dim"]), int(meta["act_dim"]),
+                                [int(h) for h in meta["hidden"]])
+            state = torch.load(weights, map_location="cpu", weights_only=True)
+            actor.load_state_dict(state)
+        except (OSError, ValueError, KeyError, RuntimeError) as exc:
+            raise InputError(f"policy {stem} is unreadable ({exc.__class__.__name__}); "
+                             "retrain it with tools/train_swingfree.py") from None
+        return cls(actor, meta)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        with self._torch.no_grad():
+            x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
+            return self.actor(x).numpy().astype(float)
+
+    def reset(self, index=None) -> None:
+        pass
+
+
+def export_sb3_actor(model, hidden: list[int]):
+    """Copy an SB3 SAC or TD3 actor into :func:`build_actor`'s module."""
+    import torch.nn as nn
+
+    actor = build_actor(model.observation_space.shape[0], model.action_space.shape[0], hidden)
+    src = model.actor
+    if hasattr(src, "latent_pi"):  # SAC: latent_pi MLP, then mu (Linear), squashed by tanh
+        linears = [m for m in src.latent_pi if isinstance(m, nn.Linear)] + [src.mu]
+    else:  # TD3: mu = Sequential(Linear, ReLU, ..., Linear, Tanh)
+        linears = [m for m in src.mu if isinstance(m, nn.Linear)]
+    targets = [m for m in actor if isinstance(m, nn.Linear)]
+    for dst, s in zip(targets, linears, strict=True):
+        dst.load_state_dict(s.state_dict())
+    return actor
