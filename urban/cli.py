@@ -61,6 +61,20 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--plot", type=Path, help="picture of the plan (.png)")
     plan.set_defaults(handler=run_plan)
 
+    ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
+                        description="Fly seeded random point-to-point tasks with sensor and "
+                        "actuation noise and wind; print a table per controller and write a "
+                        "picture of a typical flight.")
+    ev.add_argument("--controller", choices=("rl", "pd", "mpc", "all"), default="all")
+    ev.add_argument("--tasks", type=positive_int, default=1000)
+    ev.add_argument("--seed", type=non_negative_int, default=0)
+    ev.add_argument("--policy", type=Path, help="policy stem (.pt + .json; default shipped SAC)")
+    ev.add_argument("--no-noise", action="store_true", help="fly without noise and wind")
+    ev.add_argument("--plot", type=Path, default=Path("controller_flight.png"),
+                    help="picture of a typical flight (.png)")
+    ev.add_argument("--json", type=Path, help="also write the table as JSON")
+    ev.set_defaults(handler=run_eval)
+
 
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.missions import mission_from_enu_path, write_mission
@@ -159,3 +173,55 @@ def _check_endpoint(world, point: np.ndarray, name: str) -> None:
     if not checker.points_free(point[None])[0]:
         raise InputError(f"{name} ({coords}) is too close to a building for the vehicle and its "
                          "load; move it away")
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    import json
+    from dataclasses import replace
+
+    from cargo_prm.atomic import write_text_atomic
+    from urban.controllers import PDController
+    from urban.dynamics import QuadLoadParams
+    from urban.evaluation import fly, plot_flights
+    from urban.swingfree import SwingFreeSim, TaskConfig
+
+    if args.plot.suffix.lower() != ".png":
+        raise InputError(f"plot output {args.plot} must end in .png")
+    task = TaskConfig() if not args.no_noise else replace(TaskConfig(), noisy=False)
+    params = QuadLoadParams()
+    offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
+                                                         np.random.default_rng(args.seed))
+    names = ["rl", "pd", "mpc"] if args.controller == "all" else [args.controller]
+    results, optimum = [], None
+    for name in names:
+        if name == "rl":
+            from urban.policy import DEFAULT_POLICY, TorchPolicy
+
+            controller = TorchPolicy.load(args.policy or DEFAULT_POLICY)
+        elif name == "pd":
+            controller = PDController(a_max=params.a_max)
+        else:
+            from urban.trajopt import TrajectoryTracker
+
+            controller = TrajectoryTracker(args.tasks, params, task)
+        print(f"flying {args.tasks} tasks with {name} ...", flush=True)
+        result = fly(controller, offsets, args.seed + 1, task, params)
+        if name == "mpc":
+            optimum = np.array([tr.duration for tr in controller.trajectories])
+        results.append(result)
+    rows = [r.row(optimum) for r in results]
+    print(f"{'controller':<10} {'success':>8} {'violations':>10} {'max swing':>10} "
+          f"{'residual':>9} {'time':>7} {'vs opt':>7} {'step':>9} {'solve':>9}")
+    for row in rows:
+        def fmt(value, spec):
+            return format(value, spec) if value is not None else "-"
+        print(f"{row['controller']:<10} {row['success']:>8.1%} {row['violations']:>10d} "
+              f"{fmt(row['max_swing_deg'], '>8.2f')}deg {fmt(row['residual_swing_deg'], '>7.2f')}"
+              f"deg {fmt(row['time_to_goal_s'], '>6.2f')}s {fmt(row['time_vs_optimum'], '>7.2f')}"
+              f" {row['step_ms']:>7.3f}ms {fmt(row['solve_ms'], '>7.1f')}ms")
+    if args.json is not None:
+        write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
+    plot_flights(args.plot, results, task.control_dt, offsets[0], task.swing_bound)
+    print(f"wrote     {args.plot}")
+    return 0
+

@@ -1,0 +1,125 @@
+"""Monte Carlo evaluation of swing-free controllers on seeded random tasks (with noise and
+wind), all tasks of a controller flown together as one batch."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from urban.dynamics import QuadLoadParams
+from urban.swingfree import SwingFreeSim, TaskConfig
+
+
+@dataclass
+class ControllerResult:
+    name: str
+    success: np.ndarray  # bool (n,)
+    violation: np.ndarray  # bool (n,)
+    time_to_goal: np.ndarray  # s, NaN where not reached
+    max_swing: np.ndarray  # rad, per flight
+    residual_swing: np.ndarray  # rad at arrival, NaN where not reached
+    step_s: float  # compute time per control step for one robot (s)
+    batch_step_s: float  # compute time per control step for the whole batch (s)
+    history: np.ndarray  # (steps, 2) distance to goal and swing of task 0
+    solve_s: float | None = None  # mean CasADi solve time per task
+
+    def row(self, optimum: np.ndarray | None) -> dict:
+        ok = self.success
+        ratio = None
+        if optimum is not None and ok.any():
+            ratio = float(np.nanmean(self.time_to_goal[ok] / optimum[ok]))
+        return {
+            "controller": self.name,
+            "success": float(ok.mean()),
+            "violations": int(self.violation.sum()),
+            "max_swing_deg": float(np.degrees(self.max_swing.max())),
+            "mean_max_swing_deg": float(np.degrees(self.max_swing.mean())),
+            "residual_swing_deg": float(np.degrees(np.nanmean(self.residual_swing[ok])))
+            if ok.any() else None,
+            "time_to_goal_s": float(np.nanmean(self.time_to_goal[ok])) if ok.any() else None,
+            "time_vs_optimum": ratio,
+            "step_ms": self.step_s * 1e3,
+            "solve_ms": None if self.solve_s is None else self.solve_s * 1e3,
+        }
+
+
+def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
+        params: QuadLoadParams) -> ControllerResult:
+    """Fly every task in ``offsets`` (n, 3) with ``controller`` from rest at the origin."""
+    n = len(offsets)
+    sim = SwingFreeSim(n, params, task)
+    rng = np.random.default_rng(seed)
+    obs = sim.reset(np.zeros((n, 3)), offsets, rng)
+    solve_s = None
+    if hasattr(controller, "reset"):
+        try:
+            controller.reset(np.arange(n), offsets)
+        except TypeError:
+            controller.reset()
+    if getattr(controller, "solve_times", None):
+        solve_s = float(np.mean(controller.solve_times))
+    done = np.zeros(n, dtype=bool)
+    success = np.zeros(n, dtype=bool)
+    violation = np.zeros(n, dtype=bool)
+    t_goal = np.full(n, np.nan)
+    residual = np.full(n, np.nan)
+    max_swing = np.zeros(n)
+    history = []
+    act_time, calls = 0.0, 0
+    while not done.all():
+        t0 = time.perf_counter()
+        actions = controller.act(obs)
+        act_time += time.perf_counter() - t0
+        calls += 1
+        actions[done] = 0.0
+        obs, _, ok, bad, trunc = sim.step(actions)
+        live = ~done
+        max_swing[live] = np.maximum(max_swing[live], sim.max_swing[live])
+        new_ok, new_bad = ok & live, bad & live
+        success |= new_ok
+        violation |= new_bad
+        t_goal[new_ok] = sim.t[new_ok]
+        residual[new_ok] = sim.residual_swing()[new_ok]
+        done |= new_ok | new_bad | (trunc & live)
+        if not done[0] or not history:
+            history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
+                            float(sim.residual_swing()[0])))
+    single = _single_robot_step_time(controller, obs[:1])
+    return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
+                            single, act_time / max(calls, 1), np.asarray(history), solve_s)
+
+
+def _single_robot_step_time(controller, obs: np.ndarray, repeats: int = 200) -> float:
+    if hasattr(controller, "trajectories"):  # the tracker's per-step cost for one robot
+        saved = (controller.trajectories, controller.time)
+        controller.trajectories, controller.time = saved[0][:1], saved[1][:1].copy()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        controller.act(obs)
+    elapsed = (time.perf_counter() - t0) / repeats
+    if hasattr(controller, "trajectories"):
+        controller.trajectories, controller.time = saved
+    return elapsed
+
+
+def plot_flights(target, results: list[ControllerResult], dt: float, offset: np.ndarray,
+                 bound: float) -> None:
+    from cargo_prm.plotting import pyplot, save_png
+
+    plt = pyplot()
+    fig, (ax_d, ax_s) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True)
+    for res in results:
+        t = np.arange(1, len(res.history) + 1) * dt
+        ax_d.plot(t, res.history[:, 0], label=res.name)
+        ax_s.plot(t, np.degrees(res.history[:, 1]), label=res.name)
+    ax_s.axhline(np.degrees(bound), color="k", ls="--", lw=0.8, label="bound")
+    ax_d.set_ylabel("distance to goal [m]")
+    ax_s.set_ylabel("swing angle [deg]")
+    ax_s.set_xlabel("time [s]")
+    ax_d.set_title(f"typical flight to a goal {np.linalg.norm(offset):.1f} m away "
+                   "(noise and wind on)")
+    ax_d.legend()
+    ax_s.legend()
+    save_png(fig, target)
