@@ -7,6 +7,7 @@ A policy ships as ``<name>.pt`` (a torch ``state_dict``, loaded with ``weights_o
 from __future__ import annotations
 
 import json
+import pickle  # only for its exception type: nothing is unpickled outside weights_only
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +57,8 @@ class TorchPolicy:
                                 [int(h) for h in meta["hidden"]])
             state = torch.load(weights, map_location="cpu", weights_only=True)
             actor.load_state_dict(state)
-        except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        except (OSError, ValueError, KeyError, TypeError, RuntimeError, EOFError,
+                pickle.UnpicklingError) as exc:
             raise InputError(f"policy {stem} is unreadable ({exc.__class__.__name__}); "
                              "retrain it with tools/train_swingfree.py") from None
         return cls(actor, meta)

@@ -1,0 +1,120 @@
+"""Swing-free task: gymnasium env, batched VecEnv, controllers and policy files."""
+
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from cargo_prm import InputError
+from urban.controllers import PDController
+from urban.dynamics import QuadLoadParams
+from urban.evaluation import fly
+from urban.swingfree import SwingFreeSim, TaskConfig
+from urban.swingfree_env import ENV_ID, SwingFreeCargoEnv, SwingFreeVecEnv
+
+QUIET = replace(TaskConfig(), noisy=False)
+
+
+def test_env_is_registered_and_passes_the_checker():
+    env = gym.make(ENV_ID)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3, options={"goal": [4.0, 0.0, 0.0]})
+    assert obs.shape == (12,) and np.allclose(obs[:3], [0.4, 0.0, 0.0], atol=0.01)
+    assert isinstance(env.unwrapped, SwingFreeCargoEnv)
+
+
+def test_vecenv_resets_finished_flights_and_keeps_terminal_obs():
+    env = SwingFreeVecEnv(8, seed=0)
+    obs = env.reset()
+    pd = PDController()
+    seen = 0
+    for _ in range(200):
+        obs, reward, done, infos = env.step(pd.act(obs))
+        for i in np.flatnonzero(done):
+            assert "terminal_observation" in infos[i]
+            assert infos[i]["violation"] or infos[i]["is_success"] or \
+                infos[i]["TimeLimit.truncated"]
+            seen += 1
+    assert seen > 0 and obs.shape == (8, 12) and reward.dtype == np.float32
+
+
+def test_batched_simulator_equals_one_at_a_time():
+    rng = np.random.default_rng(0)
+    goals = SwingFreeSim(1, task=QUIET).random_goals(5, rng)
+    actions = rng.uniform(-1, 1, (40, 5, 3))
+    batch = SwingFreeSim(5, task=QUIET)
+    batch.reset(np.zeros((5, 3)), goals, rng)
+    singles = [SwingFreeSim(1, task=QUIET) for _ in range(5)]
+    for i, sim in enumerate(singles):
+        sim.reset(np.zeros((1, 3)), goals[i:i + 1], rng)
+    for k in range(40):
+        ob, rb, *_ = batch.step(actions[k])
+        for i, sim in enumerate(singles):
+            o1, r1, *_ = sim.step(actions[k, i:i + 1])
+            assert np.allclose(ob[i], o1[0], atol=1e-6) and np.isclose(rb[i], r1[0], atol=1e-5)
+
+
+def test_naive_pd_swings_past_the_bound_and_optimal_tracker_does_not():
+    from urban.trajopt import TrajectoryTracker
+
+    offsets = np.array([[8.0, 0.0, 0.0], [-4.0, 6.0, 1.0], [0.0, -10.0, -1.0]])
+    pd = fly(PDController(), offsets, 0, QUIET, QuadLoadParams())
+    assert pd.violation.all()
+    tracker = TrajectoryTracker(3, task=QUIET)
+    mpc = fly(tracker, offsets, 0, QUIET, QuadLoadParams())
+    assert mpc.success.all() and not mpc.violation.any()
+    assert np.degrees(mpc.max_swing.max()) < 10.0
+    optimum = np.array([t.duration for t in tracker.trajectories])
+    assert np.all(mpc.time_to_goal < 1.6 * optimum + 1.0)
+
+
+def test_policy_export_round_trip_without_pickle(tmp_path):
+    import torch
+    from stable_baselines3 import SAC
+
+    from urban.policy import TorchPolicy, export_sb3_actor
+
+    model = SAC("MlpPolicy", SwingFreeVecEnv(2), policy_kwargs=dict(net_arch=[32, 32]),
+                learning_starts=0, device="cpu")
+    actor = export_sb3_actor(model, [32, 32])
+    torch.save(actor.state_dict(), tmp_path / "p.pt")
+    (tmp_path / "p.json").write_text('{"obs_dim": 12, "act_dim": 3, "hidden": [32, 32]}')
+    policy = TorchPolicy.load(tmp_path / "p")
+    obs = np.random.default_rng(0).normal(size=(16, 12)).astype(np.float32)
+    expected, _ = model.predict(obs, deterministic=True)
+    assert np.allclose(policy.act(obs), expected, atol=1e-5)
+    (tmp_path / "p.pt").write_bytes(b"not a torch file")
+    with pytest.raises(InputError):
+        TorchPolicy.load(tmp_path / "p")
+    with pytest.raises(InputError):
+        TorchPolicy.load(tmp_path / "missing")
+
+
+def test_load_model_against_udaan_when_installed():
+    """Cross-check the equations against udaan's point-mass slung-load model (optional)."""
+    udaan_model = pytest.importorskip("udaan.models.base.pointmass_suspended_payload")
+    from urban.dynamics import derivatives, hover_state
+
+    p = QuadLoadParams()
+    try:
+        ref = udaan_model.PointmassSuspendedPayload()
+        ref.mQ, ref.mL, ref.cable_length = p.m_quad, p.m_load, p.cable_length
+        ref.sim_timestep = 1e-7
+        q = np.array([np.sin(0.3), 0.0, -np.cos(0.3)])
+        om = np.array([0.0, 0.7, 0.0])
+        ref.reset(payload_position=p.cable_length * q, payload_velocity=np.zeros(3),
+                  cable_attitude=q.copy(), cable_ang_velocity=om.copy())
+        force = np.array([1.0, -0.5, p.m_total * p.g])
+        ref.step(force)
+    except (AttributeError, TypeError) as exc:
+        pytest.skip(f"udaan's API differs from the one this test knows: {exc}")
+    s = hover_state(1)
+    s[0, 6:9], s[0, 9:12] = q, om
+    s[0, 12:15] = force / p.m_total - np.array([0, 0, p.g])
+    d, _ = derivatives(s, s[:, 12:15], p)
+    load_acc = d[0, 3:6] + p.cable_length * (np.cross(d[0, 9:12], q) + np.cross(om,
+                                                                               np.cross(om, q)))
+    assert np.allclose(ref.state.payload_velocity / 1e-7, load_acc, rtol=1e-4, atol=1e-4)
+    assert np.allclose((ref.state.cable_ang_velocity - om) / 1e-7, d[0, 9:12], atol=1e-4)
