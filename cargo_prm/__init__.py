@@ -16,9 +16,13 @@ from cargo_prm.errors import CargoPrmError, InputError, NoPathError, RoadmapFile
 from cargo_prm.local_planner import EdgeBatch, LocalPlanner, StraightLine
 from cargo_prm.query import Path, query, shortcut_smooth
 from cargo_prm.roadmap import Roadmap
+from cargo_prm.rollout import BatchPolicy, BatchSimulator, PolicyRollout
 from cargo_prm.space import Space
 
 __all__ = [
+    "BatchPolicy",
+    "BatchSimulator",
+    "PolicyRollout",
     "CargoPrmError",
     "CollisionChecker",
     "EdgeBatch",
