@@ -10,8 +10,11 @@ Observation (12, scaled to about unit size): goal minus quadrotor position / 10 
 commanded acceleration / ``a_max``. Control period 0.05 s (10 physics steps of 5 ms).
 
 Success: within ``goal_radius`` of the goal with speed under ``success_speed`` and swing under
-``success_swing``. The episode ends (a violation) when the swing exceeds ``swing_bound``
-(default 10 degrees) or the cable goes slack; it is truncated after ``time_limit`` seconds.
+``success_swing``; it ends the episode unless ``terminate_on_success`` is off (training: the
+agent then collects ``w_goal`` per step while it stays there, so arriving early pays and no
+reward term tempts it to end or to avoid ending the episode). The episode ends (a violation)
+when the swing exceeds ``swing_bound`` (default 10 degrees) or the cable goes slack; it is
+truncated after ``time_limit`` seconds.
 """
 
 from __future__ import annotations
@@ -69,8 +72,9 @@ class TaskConfig:
     w_rate: float = 0.05
     w_action: float = 0.02
     w_time: float = 0.01
-    bonus: float = 10.0
-    penalty: float = 10.0
+    w_goal: float = 1.0  # per step inside the success conditions
+    penalty: float = 10.0  # on a violation (which ends the episode)
+    terminate_on_success: bool = True
 
 
 @dataclass
@@ -167,14 +171,16 @@ class SwingFreeSim:
         success = (dist < c.goal_radius) & (speed < c.success_speed) & (now_swing < c.success_swing)
         violation = (swing > c.swing_bound) | slack
         success &= ~violation
-        truncated = (self.t >= c.time_limit - 1e-9) & ~success & ~violation
+        truncated = (self.t >= c.time_limit - 1e-9) & ~violation
+        if c.terminate_on_success:
+            truncated &= ~success
         reward = (c.w_progress * (self.prev_dist - dist)
                   - c.w_swing * (now_swing / c.swing_bound) ** 2
                   - c.w_rate * rate ** 2
                   - c.w_action * np.sum((a / p.a_max) ** 2, axis=1)
                   - c.w_time
                   - 0.05 * np.where(dist < 2.0, speed, 0.0)
-                  + c.bonus * success - c.penalty * violation)
+                  + c.w_goal * success - c.penalty * violation)
         self.prev_dist = dist
         return self.observe(), reward.astype(np.float32), success, violation, truncated
 

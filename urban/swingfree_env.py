@@ -40,8 +40,8 @@ class SwingFreeCargoEnv(gym.Env):
         obs, reward, success, violation, truncated = self.sim.step(np.asarray(action)[None])
         info = {"is_success": bool(success[0]), "violation": bool(violation[0]),
                 "max_swing": float(self.sim.max_swing[0]), "time": float(self.sim.t[0])}
-        return (obs[0], float(reward[0]), bool(success[0] or violation[0]), bool(truncated[0]),
-                info)
+        ended = bool(success[0]) and self.sim.task.terminate_on_success
+        return obs[0], float(reward[0]), ended or bool(violation[0]), bool(truncated[0]), info
 
 
 if ENV_ID not in gym.registry:
@@ -59,6 +59,7 @@ class SwingFreeVecEnv(VecEnv):
         self._rng = np.random.default_rng(seed)
         self._actions = np.zeros((num_envs, ACT_DIM))
         self._obs = np.zeros((num_envs, OBS_DIM), dtype=np.float32)
+        self._reached = np.zeros(num_envs, dtype=bool)
 
     def reset(self):
         goals = self.sim.random_goals(self.num_envs, self._rng)
@@ -70,17 +71,21 @@ class SwingFreeVecEnv(VecEnv):
 
     def step_wait(self):
         obs, reward, success, violation, truncated = self.sim.step(self._actions)
-        done = success | violation | truncated
+        self._reached |= success
+        ended = success if self.sim.task.terminate_on_success else np.zeros_like(success)
+        done = ended | violation | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(done):
-            infos[i] = {"terminal_observation": obs[i].copy(), "is_success": bool(success[i]),
+            infos[i] = {"terminal_observation": obs[i].copy(),
+                        "is_success": bool(success[i] or self._reached[i]),
                         "violation": bool(violation[i]),
-                        "TimeLimit.truncated": bool(truncated[i])}
+                        "TimeLimit.truncated": bool(truncated[i] and not violation[i])}
         if done.any():
             idx = np.flatnonzero(done)
             goals = self.sim.random_goals(idx.size, self._rng)
             fresh = self.sim.reset(np.zeros((idx.size, 3)), goals, self._rng, idx)
             obs[idx] = fresh
+            self._reached[idx] = False
         self._obs = obs
         return obs.copy(), reward, done, infos
 
