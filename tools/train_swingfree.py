@@ -73,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     hidden = [128, 128]
     from dataclasses import replace
 
-    train_task = replace(TaskConfig(), terminate_on_success=False, time_limit=15.0)
+    train_task = replace(TaskConfig(), terminate_on_success=False, terminate_on_violation=False,
+                         time_limit=15.0)
     env = SwingFreeVecEnv(args.envs, seed=args.seed, task=train_task)
     common = dict(learning_rate=1e-3, buffer_size=300_000, batch_size=256, gamma=0.99,
                   train_freq=1, gradient_steps=max(1, args.envs // 4), learning_starts=5_000,

@@ -14,7 +14,9 @@ Success: within ``goal_radius`` of the goal with speed under ``success_speed`` a
 agent then collects ``w_goal`` per step while it stays there, so arriving early pays and no
 reward term tempts it to end or to avoid ending the episode). The episode ends (a violation)
 when the swing exceeds ``swing_bound`` (default 10 degrees) or the cable goes slack; it is
-truncated after ``time_limit`` seconds.
+truncated after ``time_limit`` seconds. With ``terminate_on_violation`` off (training), a swing
+past the bound costs ``w_excess`` per step instead and the flight goes on, so that exploration
+is not cut short at the first mistake; a slack cable still ends it.
 """
 
 from __future__ import annotations
@@ -68,13 +70,15 @@ class TaskConfig:
     noisy: bool = True
     # reward weights
     w_progress: float = 1.0
-    w_swing: float = 0.6
+    w_swing: float = 0.05
     w_rate: float = 0.05
     w_action: float = 0.02
     w_time: float = 0.01
     w_goal: float = 1.0  # per step inside the success conditions
     penalty: float = 10.0  # on a violation (which ends the episode)
+    w_excess: float = 2.0  # per step, per bound of swing beyond the bound (training)
     terminate_on_success: bool = True
+    terminate_on_violation: bool = True
 
 
 @dataclass
@@ -180,7 +184,13 @@ class SwingFreeSim:
                   - c.w_action * np.sum((a / p.a_max) ** 2, axis=1)
                   - c.w_time
                   - 0.05 * np.where(dist < 2.0, speed, 0.0)
-                  + c.w_goal * success - c.penalty * violation)
+                  + c.w_goal * success)
+        if c.terminate_on_violation:
+            reward = reward - c.penalty * violation
+        else:  # training: keep flying, pay for every bit of swing past the bound
+            excess = np.maximum(swing - c.swing_bound, 0.0) / c.swing_bound
+            reward = reward - c.w_excess * (excess + (excess > 0))
+            violation = slack
         self.prev_dist = dist
         return self.observe(), reward.astype(np.float32), success, violation, truncated
 
