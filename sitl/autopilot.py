@@ -1,0 +1,474 @@
+"""The MAVLink side of the simulated autopilot: telemetry, commands, modes, missions and the
+GCS failsafe, speaking MAVLink 2 like ArduPilot Copter SITL.
+
+Conventions followed (ArduPilot Copter): HEARTBEAT autopilot MAV_AUTOPILOT_ARDUPILOTMEGA, type
+MAV_TYPE_QUADROTOR, base_mode with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode = Copter mode
+number; mission item 0 is home; arming is refused until the position estimate has settled
+(``ekf_settle_s`` after boot) and a home position and a mission or guided target exist; a
+take-off is commanded in GUIDED (MAV_CMD_NAV_TAKEOFF) before switching to AUTO, or
+MAV_CMD_MISSION_START starts the mission from the ground. MAV_CMD_DO_SET_MODE with base_mode
+CUSTOM_MODE_ENABLED selects Copter modes by number. Telemetry rates are in simulated time; the
+GCS failsafe measures the ground station's silence in wall-clock time (the link is real even
+when the simulation runs faster).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink import mavutil  # noqa: E402  (MAVLINK20 is set by the sitl package)
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from sitl import mission_store
+from sitl.vehicle import MODE_NAMES, MODES, Vehicle
+
+DEFAULT_RATES = {"HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "GLOBAL_POSITION_INT": 10.0,
+                 "LOCAL_POSITION_NED": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0,
+                 "HOME_POSITION": 0.5, "EXTENDED_SYS_STATE": 1.0, "MISSION_CURRENT": 1.0,
+                 "NAMED_VALUE_FLOAT": 5.0}
+MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "GLOBAL_POSITION_INT": 33, "LOCAL_POSITION_NED": 32,
+           "ATTITUDE": 30, "VFR_HUD": 74, "HOME_POSITION": 242, "EXTENDED_SYS_STATE": 245,
+           "MISSION_CURRENT": 42, "NAMED_VALUE_FLOAT": 251}
+
+
+@dataclass
+class SitlConfig:
+    home: tuple[float, float, float] = (47.3769, 8.5417, 408.0)  # lat, lon deg; alt m AMSL
+    speedup: float = 1.0
+    ekf_settle_s: float = 2.0
+    gcs_timeout_s: float = 5.0
+    failsafe: str = "rtl"  # or "hold"
+    rtl_alt: float = 15.0
+    acceptance_radius: float = 1.0
+
+
+class Autopilot:
+    """One simulated vehicle on one MAVLink link (``url`` as pymavlink understands it)."""
+
+    def __init__(self, url: str, config: SitlConfig | None = None, vehicle: Vehicle | None = None,
+                 checker=None) -> None:
+        self.config = config or SitlConfig()
+        self.vehicle = vehicle or Vehicle()
+        self.checker = checker  # optional scene collision checker (ENU, scene origin = home)
+        self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
+                                               autoreconnect=True)
+        self.store = mission_store.MissionStore(self._send)
+        self.rates = dict(DEFAULT_RATES)
+        self._next = {name: 0.0 for name in self.rates}
+        self.current = 1
+        self.mission_state = mav.MISSION_STATE_NO_MISSION
+        self.item_started: float | None = None
+        self.last_gcs = 0.0
+        self.failsafe_active = False
+        self.events: list[str] = []
+        self._last_check = 0.0
+
+    # ----------------------------------------------------------------- wire helpers
+    def _send(self, msg) -> None:
+        try:
+            self.conn.mav.send(msg)
+        except OSError:
+            pass  # nobody listening yet (udpout before the GCS is up)
+
+    def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        self.events.append(text)
+        self._send(mav.MAVLink_statustext_message(severity, text[:50].encode()))
+
+    @property
+    def now(self) -> float:
+        return self.vehicle.time
+
+    def geodetic(self, enu: np.ndarray) -> tuple[float, float, float]:
+        import pymap3d
+
+        lat, lon, alt = pymap3d.enu2geodetic(enu[0], enu[1], enu[2], *self.config.home)
+        return float(lat), float(lon), float(alt)
+
+    def enu(self, lat: float, lon: float, alt_rel: float) -> np.ndarray:
+        import pymap3d
+
+        e, n, u = pymap3d.geodetic2enu(lat, lon, self.config.home[2] + alt_rel,
+                                       *self.config.home)
+        return np.array([float(e), float(n), float(u)])
+
+    # ----------------------------------------------------------------- main loop
+    def run(self, duration: float | None = None, tick: float = 0.002) -> None:
+        """Serve until ``duration`` seconds of wall time have passed (forever if None)."""
+        start = last = time.monotonic()
+        while duration is None or time.monotonic() - start < duration:
+            now = time.monotonic()
+            self.advance((now - last) * self.config.speedup)
+            last = now
+            time.sleep(tick)
+
+    def advance(self, sim_dt: float, max_step: float = 0.25) -> None:
+        """Fly ``sim_dt`` seconds (at most ``max_step`` per call, so that the link stays
+        responsive when the CPU cannot keep up with the speed-up), handling messages and
+        sending telemetry every 20 ms of simulated time."""
+        chunk = 0.02
+        remaining = min(sim_dt, max_step)
+        while True:
+            self.handle_incoming()
+            self.store.poll(self.now)
+            if remaining <= 1e-9:
+                break
+            dt = min(chunk, remaining)
+            for event in self.vehicle.step(dt):
+                self._on_vehicle_event(event)
+            self._guidance()
+            self._check_collision()
+            self._failsafe()
+            self.telemetry()
+            remaining -= dt
+        self.telemetry()
+
+    def handle_incoming(self) -> None:
+        while True:
+            try:
+                msg = self.conn.recv_match(blocking=False)
+            except (OSError, ValueError, mav.MAVError):
+                return  # garbage on the port: pymavlink drops it, we carry on
+            if msg is None:
+                return
+            try:
+                self.handle(msg)
+            except (AttributeError, ValueError):
+                continue  # malformed content of a known message: ignore it
+
+    # ----------------------------------------------------------------- messages
+    def handle(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            return
+        if kind == "HEARTBEAT" and msg.type == mav.MAV_TYPE_GCS:
+            self.last_gcs = time.monotonic()
+            if self.failsafe_active:
+                self.failsafe_active = False
+                self.statustext("GCS link regained")
+            return
+        handler = {
+            "MISSION_COUNT": lambda m: self.store.on_count(m, self.now),
+            "MISSION_ITEM_INT": lambda m: self.store.on_item(m, self.now),
+            "MISSION_ITEM": lambda m: self.store.on_item(m, self.now),
+            "MISSION_REQUEST_LIST": self.store.on_request_list,
+            "MISSION_REQUEST_INT": self.store.on_request,
+            "MISSION_REQUEST": self.store.on_request,
+            "MISSION_CLEAR_ALL": self.store.on_clear,
+            "MISSION_ACK": self.store.on_ack,
+            "MISSION_SET_CURRENT": lambda m: self._set_current(int(m.seq)),
+            "COMMAND_LONG": self._command,
+            "COMMAND_INT": self._command,
+            "SET_MODE": lambda m: self._set_mode(int(m.custom_mode)),
+            "SET_POSITION_TARGET_GLOBAL_INT": self._guided_target,
+        }.get(kind)
+        if handler is not None:
+            handler(msg)
+        if self.store.changed:
+            self.store.changed = False
+            self.current = 1
+            total = len(self.store.lists[0])
+            self.mission_state = (mav.MISSION_STATE_NOT_STARTED if total > 1
+                                  else mav.MISSION_STATE_NO_MISSION)
+
+    def _ack(self, msg, command: int, result: int) -> None:
+        self._send(mav.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
+                                                   msg.get_srcComponent()))
+
+    def _command(self, msg) -> None:
+        c = msg.command
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        ok, denied = mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED
+        v = self.vehicle
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] >= 0.5:
+                reason = self._prearm_failure()
+                if reason:
+                    self.statustext(f"PreArm: {reason}", mav.MAV_SEVERITY_CRITICAL)
+                    self._ack(msg, c, denied)
+                    return
+                v.armed = True
+                self.statustext("Arming motors")
+            else:
+                if not v.landed and p[1] != 21196:
+                    self._ack(msg, c, denied)
+                    return
+                v.armed = False
+                self.statustext("Disarming motors")
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_NAV_TAKEOFF:
+            if not v.armed or v.mode != MODES["GUIDED"]:
+                self._ack(msg, c, denied)
+                return
+            alt = float(msg.z if msg.get_type() == "COMMAND_INT" else msg.param7)
+            v.target = np.array([v.position[0], v.position[1], max(alt, 1.0)])
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_NAV_LAND:
+            self._set_mode(MODES["LAND"])
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._set_mode(MODES["RTL"])
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_MISSION_START:
+            if len(self.store.lists[0]) < 2 or not v.armed:
+                self._ack(msg, c, denied)
+                return
+            self._set_current(int(p[0]) if p[0] >= 1 else 1)
+            self._set_mode(MODES["AUTO"])
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_DO_SET_MODE:
+            mode = int(p[1])
+            if mode not in MODE_NAMES:
+                self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
+                return
+            if mode == MODES["AUTO"] and len(self.store.lists[0]) < 2:
+                self._ack(msg, c, denied)
+                return
+            self._set_mode(mode)
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
+            seq = int(p[0])
+            if not 0 <= seq < max(len(self.store.lists[0]), 1):
+                self._ack(msg, c, denied)
+                return
+            self._set_current(seq)
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
+            if name is None:
+                self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
+                return
+            interval = p[1]
+            self.rates[name] = 0.0 if interval < 0 else (DEFAULT_RATES[name] if interval == 0
+                                                          else 1e6 / interval)
+            self._ack(msg, c, ok)
+        elif c == mav.MAV_CMD_REQUEST_MESSAGE:
+            name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
+            if name is None:
+                self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
+                return
+            self._ack(msg, c, ok)
+            self._emit(name)
+        else:
+            self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
+
+    def _prearm_failure(self) -> str | None:
+        if self.now < self.config.ekf_settle_s:
+            return "waiting for position estimate"
+        if self.vehicle.crashed:
+            return "vehicle crashed"
+        has_mission = len(self.store.lists[0]) > 1
+        guided = self.vehicle.mode == MODES["GUIDED"]
+        if not (has_mission or guided):
+            return "no mission and not in GUIDED"
+        return None
+
+    def _set_mode(self, mode: int) -> None:
+        v = self.vehicle
+        v.mode = mode
+        self.item_started = None
+        if mode == MODES["AUTO"]:
+            self.mission_state = mav.MISSION_STATE_ACTIVE
+            self._start_item()
+        elif mode == MODES["LAND"]:
+            p = v.position
+            v.target = np.array([p[0], p[1], -1.0])
+        elif mode == MODES["RTL"]:
+            p = v.position
+            v.target = np.array([p[0], p[1], max(p[2], self.config.rtl_alt)])
+            self._rtl_phase = "climb"
+        elif mode in (MODES["LOITER"], MODES["GUIDED"]) and not v.landed:
+            v.target = v.position
+        self.statustext(f"Mode {MODE_NAMES[mode]}")
+
+    def _set_current(self, seq: int) -> None:
+        self.current = max(1, seq)
+        if self.vehicle.mode == MODES["AUTO"]:
+            self._start_item()
+        self._emit("MISSION_CURRENT")
+
+    def _guided_target(self, msg) -> None:
+        if self.vehicle.mode != MODES["GUIDED"]:
+            return
+        alt = msg.alt if msg.coordinate_frame in (3, 6) else msg.alt - self.config.home[2]
+        self.vehicle.target = self.enu(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+
+    # ----------------------------------------------------------------- mission execution
+    def _item_target(self, item) -> np.ndarray:
+        alt = item.z if item.frame in (3, 10) else item.z - self.config.home[2]
+        if item.x == 0 and item.y == 0:
+            p = self.vehicle.position
+            return np.array([p[0], p[1], alt])
+        return self.enu(item.x / 1e7, item.y / 1e7, alt)
+
+    def _start_item(self) -> None:
+        items = self.store.lists[0]
+        v = self.vehicle
+        if self.current >= len(items):
+            self.mission_state = mav.MISSION_STATE_COMPLETE
+            v.target = v.position if not v.landed else None
+            return
+        item = items[self.current]
+        self.item_started = None
+        if item.command == mav.MAV_CMD_NAV_TAKEOFF:
+            p = v.position
+            v.target = np.array([p[0], p[1], max(item.z, 1.0)])
+        elif item.command == mav.MAV_CMD_NAV_LAND:
+            t = self._item_target(item) if (item.x or item.y) else v.position
+            v.target = np.array([t[0], t[1], -1.0])
+        elif item.command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._set_mode(MODES["RTL"])
+        elif item.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
+            v.target = self._item_target(item)
+        else:  # DO_ commands and the like: nothing to fly
+            self._item_done(item)
+
+    def _item_done(self, item) -> None:
+        self._send(mav.MAVLink_mission_item_reached_message(item.seq))
+        self.current += 1
+        self._emit("MISSION_CURRENT")
+        self._start_item()
+
+    def _guidance(self) -> None:
+        v = self.vehicle
+        if v.mode == MODES["RTL"] and v.target is not None and not v.landed:
+            phase = getattr(self, "_rtl_phase", "climb")
+            err = np.linalg.norm(v.target - v.position)
+            if phase == "climb" and err < 1.0:
+                self._rtl_phase = "home"
+                v.target = np.array([0.0, 0.0, v.target[2]])
+            elif phase == "home" and err < 1.0:
+                self._rtl_phase = "land"
+                v.target = np.array([0.0, 0.0, -1.0])
+        if v.mode != MODES["AUTO"] or self.mission_state != mav.MISSION_STATE_ACTIVE:
+            return
+        items = self.store.lists[0]
+        if self.current >= len(items) or v.target is None:
+            return
+        item = items[self.current]
+        pos, speed = v.position, np.linalg.norm(v.velocity)
+        if item.command == mav.MAV_CMD_NAV_TAKEOFF:
+            if pos[2] >= v.target[2] - 0.5:
+                self._item_done(item)
+        elif item.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
+            radius = item.params[1] if (item.command == 16 and item.params[1] > 0) \
+                else self.config.acceptance_radius
+            hold = item.params[0] if item.params[0] == item.params[0] else 0.0
+            if np.linalg.norm(v.target - pos) < radius and (hold <= 0 or speed < 1.0):
+                if self.item_started is None:
+                    self.item_started = self.now
+                if self.now - self.item_started >= hold:
+                    self._item_done(item)
+
+    def _on_vehicle_event(self, event: str) -> None:
+        v = self.vehicle
+        if event == "crash":
+            self.statustext("Crash: vehicle hit the ground", mav.MAV_SEVERITY_EMERGENCY)
+            v.armed = False
+        elif event == "landed":
+            if v.armed and (v.mode in (MODES["LAND"], MODES["RTL"]) or self._landing_item()):
+                v.armed = False
+                v.target = None
+                self.statustext("Landed, disarming")
+                if v.mode == MODES["AUTO"]:
+                    items = self.store.lists[0]
+                    if self.current < len(items):
+                        self._send(mav.MAVLink_mission_item_reached_message(self.current))
+                    self.current = len(items)
+                    self.mission_state = mav.MISSION_STATE_COMPLETE
+        elif event == "swing":
+            self.statustext(f"Load swing {math.degrees(v.swing):.1f} deg over bound",
+                            mav.MAV_SEVERITY_WARNING)
+        elif event == "slack":
+            self.statustext("Cable slack", mav.MAV_SEVERITY_WARNING)
+
+    def _landing_item(self) -> bool:
+        items = self.store.lists[0]
+        return (self.vehicle.mode == MODES["AUTO"] and self.current < len(items)
+                and items[self.current].command == mav.MAV_CMD_NAV_LAND)
+
+    def _check_collision(self) -> None:
+        v = self.vehicle
+        if self.checker is None or v.landed or self.now - self._last_check < 0.05:
+            return
+        self._last_check = self.now
+        if not self.checker.points_free(v.position[None])[0] and v.position[2] > \
+                self.checker.band.min_height:
+            v.crashed = True
+            v.armed = False
+            v.landed = True
+            self.statustext("Crash: collision with the scene", mav.MAV_SEVERITY_EMERGENCY)
+
+    def _failsafe(self) -> None:
+        v = self.vehicle
+        if (not v.armed or v.landed or self.failsafe_active or self.last_gcs == 0.0
+                or time.monotonic() - self.last_gcs < self.config.gcs_timeout_s):
+            return
+        self.failsafe_active = True
+        action = "RTL" if self.config.failsafe == "rtl" else "LOITER"
+        self.statustext(f"Failsafe: GCS lost, {action}", mav.MAV_SEVERITY_CRITICAL)
+        self._set_mode(MODES[action])
+
+    # ----------------------------------------------------------------- telemetry
+    def telemetry(self) -> None:
+        for name, rate in self.rates.items():
+            if rate > 0 and self.now >= self._next[name]:
+                self._next[name] = self.now + 1.0 / rate
+                self._emit(name)
+
+    def _emit(self, name: str) -> None:
+        v = self.vehicle
+        t_ms = int(self.now * 1000) & 0xFFFFFFFF
+        pos, vel = v.position, v.velocity
+        lat, lon, alt = self.geodetic(pos)
+        if name == "HEARTBEAT":
+            base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+                mav.MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0)
+            status = (mav.MAV_STATE_EMERGENCY if v.crashed else
+                      mav.MAV_STATE_CRITICAL if self.failsafe_active else
+                      mav.MAV_STATE_ACTIVE if v.armed else mav.MAV_STATE_STANDBY)
+            self._send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR,
+                                                     mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                                                     v.mode, status, 3))
+        elif name == "SYS_STATUS":
+            sensors = 0x3FFFFFFF
+            self._send(mav.MAVLink_sys_status_message(sensors, sensors, sensors, 200, 12600,
+                                                      -1, 90, 0, 0, 0, 0, 0, 0))  # 12.6 V
+        elif name == "GLOBAL_POSITION_INT":
+            hdg = int((math.degrees(math.atan2(vel[0], vel[1])) % 360) * 100)
+            self._send(mav.MAVLink_global_position_int_message(
+                t_ms, int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(pos[2] * 1000),
+                int(vel[1] * 100), int(vel[0] * 100), int(-vel[2] * 100), hdg))
+        elif name == "LOCAL_POSITION_NED":
+            self._send(mav.MAVLink_local_position_ned_message(
+                t_ms, pos[1], pos[0], -pos[2], vel[1], vel[0], -vel[2]))
+        elif name == "ATTITUDE":
+            a = v.state[0, 12:15]
+            thrust = a + np.array([0.0, 0.0, v.params.g])
+            roll = math.atan2(-thrust[1], thrust[2])  # ENU -> NED body convention, small angles
+            pitch = math.atan2(thrust[0], thrust[2])
+            self._send(mav.MAVLink_attitude_message(t_ms, roll, pitch, 0.0, 0.0, 0.0, 0.0))
+        elif name == "VFR_HUD":
+            speed = float(np.linalg.norm(vel[:2]))
+            hdg = int(math.degrees(math.atan2(vel[0], vel[1])) % 360)
+            self._send(mav.MAVLink_vfr_hud_message(speed, speed, hdg, 50 if v.armed else 0,
+                                                   float(alt), float(vel[2])))
+        elif name == "HOME_POSITION":
+            h = self.config.home
+            self._send(mav.MAVLink_home_position_message(
+                int(h[0] * 1e7), int(h[1] * 1e7), int(h[2] * 1000), 0, 0, 0, [1, 0, 0, 0],
+                0, 0, 0))
+        elif name == "EXTENDED_SYS_STATE":
+            landed = (mav.MAV_LANDED_STATE_ON_GROUND if v.landed else
+                      mav.MAV_LANDED_STATE_LANDING if v.mode == MODES["LAND"] else
+                      mav.MAV_LANDED_STATE_IN_AIR)
+            self._send(mav.MAVLink_extended_sys_state_message(0, landed))
+        elif name == "MISSION_CURRENT":
+            total = max(len(self.store.lists[0]) - 1, 0)
+            self._send(mav.MAVLink_mission_current_message(self.current, total,
+                                                           self.mission_state, 0))
+        elif name == "NAMED_VALUE_FLOAT":
+            self._send(mav.MAVLink_named_value_float_message(t_ms, b"SWING",
+                                                             math.degrees(v.swing)))

@@ -1,0 +1,188 @@
+"""The vehicle side of the MAVLink mission protocol, for mission, fence and rally lists.
+
+Upload: MISSION_COUNT -> (MISSION_REQUEST_INT seq -> MISSION_ITEM_INT seq)* -> MISSION_ACK.
+A request that gets no item within ``item_timeout`` is repeated up to ``retries`` times, then
+the upload is cancelled (MAV_MISSION_OPERATION_CANCELLED) and the previous list is kept. An
+item that is malformed or out of range ends the upload with the matching MAV_MISSION_* error,
+again keeping the previous list. A legacy MISSION_ITEM (float coordinates) is accepted in place
+of MISSION_ITEM_INT. Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then each
+MISSION_REQUEST_INT / MISSION_REQUEST is answered with MISSION_ITEM_INT. MISSION_CLEAR_ALL
+empties a list. Frames 0/3/10 and their deprecated _INT twins 5/6/11 are accepted with the same
+meaning. As ArduPilot does, item 0 of the mission list is the home position.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+FRAMES = {0: 0, 3: 3, 10: 10, 5: 0, 6: 3, 11: 10, 2: 2}  # _INT twins map to their base frame
+SUPPORTED_COMMANDS = {16, 17, 19, 20, 21, 22, 178, 5000, 5001, 5002, 5003, 5004, 5100, 5101}
+
+
+@dataclass
+class Item:
+    """A stored mission item (MISSION_ITEM_INT fields; lat/lon in degrees * 1e7)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    params: tuple[float, float, float, float]
+    x: int
+    y: int
+    z: float
+    mission_type: int = 0
+
+
+@dataclass
+class Upload:
+    count: int
+    mission_type: int
+    items: list = field(default_factory=list)
+    next_seq: int = 0
+    last_request: float = 0.0
+    tries: int = 0
+    sysid: int = 255
+    compid: int = 190
+
+
+class MissionStore:
+    """Holds the lists and runs transfers; ``send(msg)`` puts a message on the wire."""
+
+    def __init__(self, send, item_timeout: float = 1.5, retries: int = 5) -> None:
+        self.send = send
+        self.item_timeout, self.retries = item_timeout, retries
+        self.lists: dict[int, list[Item]] = {0: [], 1: [], 2: []}
+        self.upload: Upload | None = None
+        self.changed = False  # set when a mission list was replaced
+
+    # ----------------------------------------------------------------- upload
+    def on_count(self, msg, now: float) -> None:
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype not in self.lists:
+            self._ack(msg, mav.MAV_MISSION_UNSUPPORTED, mtype)
+            return
+        if msg.count == 0:
+            self.lists[mtype] = []
+            self.changed = mtype == 0
+            self._ack(msg, mav.MAV_MISSION_ACCEPTED, mtype)
+            return
+        if msg.count > 1000:
+            self._ack(msg, mav.MAV_MISSION_NO_SPACE, mtype)
+            return
+        self.upload = Upload(msg.count, mtype, sysid=msg.get_srcSystem(),
+                             compid=msg.get_srcComponent())
+        self._request(now)
+
+    def _request(self, now: float) -> None:
+        up = self.upload
+        up.last_request = now
+        self.send(mav.MAVLink_mission_request_int_message(up.sysid, up.compid, up.next_seq,
+                                                          up.mission_type))
+
+    def on_item(self, msg, now: float) -> None:
+        up = self.upload
+        if up is None:
+            return
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype != up.mission_type or msg.seq != up.next_seq:
+            if msg.seq < up.next_seq:  # a duplicate: ask again for what we need
+                self._request(now)
+            return
+        item, error = _to_item(msg, mtype)
+        if error is not None:
+            self.upload = None
+            self._ack_to(up, error)
+            return
+        up.items.append(item)
+        up.next_seq += 1
+        up.tries = 0
+        if up.next_seq < up.count:
+            self._request(now)
+            return
+        self.lists[mtype] = up.items
+        self.changed = mtype == 0
+        self.upload = None
+        self._ack_to(up, mav.MAV_MISSION_ACCEPTED)
+
+    def poll(self, now: float) -> None:
+        """Re-request on time-out; cancel after ``retries`` repeats (old list kept)."""
+        up = self.upload
+        if up is None or now - up.last_request < self.item_timeout:
+            return
+        if up.tries >= self.retries:
+            self.upload = None
+            self._ack_to(up, mav.MAV_MISSION_OPERATION_CANCELLED)
+            return
+        up.tries += 1
+        self._request(now)
+
+    def on_ack(self, msg) -> None:
+        if self.upload is not None and msg.type != mav.MAV_MISSION_ACCEPTED:
+            self.upload = None  # the ground station cancelled its upload
+
+    # ----------------------------------------------------------------- download / clear
+    def on_request_list(self, msg) -> None:
+        mtype = getattr(msg, "mission_type", 0)
+        items = self.lists.get(mtype)
+        if items is None:
+            self._ack(msg, mav.MAV_MISSION_UNSUPPORTED, mtype)
+            return
+        self.send(mav.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                    len(items), mtype))
+
+    def on_request(self, msg) -> None:
+        mtype = getattr(msg, "mission_type", 0)
+        items = self.lists.get(mtype, [])
+        if not 0 <= msg.seq < len(items):
+            self._ack(msg, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return
+        it = items[msg.seq]
+        self.send(mav.MAVLink_mission_item_int_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
+            it.current, it.autocontinue, *it.params, it.x, it.y, it.z, mtype))
+
+    def on_clear(self, msg) -> None:
+        mtype = getattr(msg, "mission_type", 0)
+        if mtype == mav.MAV_MISSION_TYPE_ALL:
+            for key in self.lists:
+                self.lists[key] = []
+        elif mtype in self.lists:
+            self.lists[mtype] = []
+        self.changed = mtype in (0, mav.MAV_MISSION_TYPE_ALL)
+        self._ack(msg, mav.MAV_MISSION_ACCEPTED, mtype)
+
+    # ----------------------------------------------------------------- helpers
+    def _ack(self, msg, result: int, mtype: int) -> None:
+        self.send(mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                  result, mtype))
+
+    def _ack_to(self, up: Upload, result: int) -> None:
+        self.send(mav.MAVLink_mission_ack_message(up.sysid, up.compid, result, up.mission_type))
+
+
+def _to_item(msg, mtype: int) -> tuple[Item | None, int | None]:
+    """Validate a MISSION_ITEM(_INT); returns the item or a MAV_MISSION_* error."""
+    if msg.frame not in FRAMES:
+        return None, mav.MAV_MISSION_UNSUPPORTED_FRAME
+    if mtype == 0 and msg.command not in SUPPORTED_COMMANDS:
+        return None, mav.MAV_MISSION_UNSUPPORTED
+    if msg.get_type() == "MISSION_ITEM":  # legacy: float degrees
+        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+    else:
+        x, y = int(msg.x), int(msg.y)
+    params = (msg.param1, msg.param2, msg.param3, msg.param4)
+    if any(p != p and i < 3 for i, p in enumerate(params)):  # NaN only allowed for yaw
+        return None, mav.MAV_MISSION_INVALID_PARAM1 + [p != p for p in params].index(True)
+    positional = FRAMES[msg.frame] != 2
+    if positional and not -900_000_000 <= x <= 900_000_000:
+        return None, mav.MAV_MISSION_INVALID_PARAM5_X
+    if positional and not -1_800_000_000 <= y <= 1_800_000_000:
+        return None, mav.MAV_MISSION_INVALID_PARAM6_Y
+    if not (msg.z == msg.z) or abs(msg.z) > 10_000:
+        return None, mav.MAV_MISSION_INVALID_PARAM7
+    return Item(msg.seq, FRAMES[msg.frame], msg.command, msg.current, msg.autocontinue, params,
+                x, y, float(msg.z), mtype), None

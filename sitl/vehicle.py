@@ -1,0 +1,133 @@
+"""The simulated vehicle: the quadrotor-with-load dynamics at a fixed physics rate, a flight
+mode state machine in ArduPilot Copter terms, and guidance between mission items.
+
+Frame: ENU metres relative to home (x east, y north, z up). Modes (ArduPilot Copter custom
+mode numbers): STABILIZE 0, AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from urban.dynamics import CABLE, OMEGA, POS, VEL, QuadLoadParams, hover_state, step, swing_angle
+
+MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+MODE_NAMES = {v: k for k, v in MODES.items()}
+
+
+@dataclass
+class GuidanceGains:
+    """Waypoint guidance: velocity towards the target, capped; acceleration with swing damping."""
+
+    kp: float = 0.4  # 1/s, position error -> desired velocity
+    v_max: float = 4.0  # m/s horizontal
+    v_up: float = 2.5  # m/s vertical
+    kv: float = 1.0  # 1/s, velocity error -> acceleration
+    a_max: float = 1.0  # m/s^2 horizontal
+    k_swing: float = 0.0  # pivot moves towards the load's horizontal offset
+    k_rate: float = 1.0  # ... and with its swing rate (damping)
+    jerk_max: float = 0.7  # m/s^3: smooth acceleration changes do not excite the swing
+
+
+@dataclass
+class Vehicle:
+    """Physics + modes. ``step(dt)`` advances the simulation by ``dt`` seconds of sim time."""
+
+    params: QuadLoadParams = field(default_factory=QuadLoadParams)
+    physics_dt: float = 1.0 / 400.0
+    gains: GuidanceGains = field(default_factory=GuidanceGains)
+    swing_bound: float = np.deg2rad(10.0)
+
+    def __post_init__(self) -> None:
+        self.state = hover_state(1)
+        self.state[0, 2] = 0.0
+        self.armed = False
+        self.mode = MODES["STABILIZE"]
+        self.landed = True
+        self.crashed = False
+        self.target: np.ndarray | None = None
+        self.time = 0.0
+        self.max_swing = 0.0
+        self.swing_violations = 0
+        self._over_bound = False
+        self._a_prev = np.zeros(3)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def position(self) -> np.ndarray:
+        return self.state[0, POS].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.state[0, VEL].copy()
+
+    @property
+    def swing(self) -> float:
+        return float(swing_angle(self.state)[0])
+
+    def on_ground(self) -> bool:
+        return self.position[2] <= 0.05
+
+    # ----------------------------------------------------------------- control
+    def _command(self) -> np.ndarray:
+        g = self.gains
+        if self.target is None or not self.armed or self.landed:
+            self._a_prev = np.zeros(3)
+            return self._a_prev
+        x, v = self.position, self.velocity
+        e = self.target - x
+        v_des = g.kp * e
+        h = np.linalg.norm(v_des[:2])
+        if h > g.v_max:
+            v_des[:2] *= g.v_max / h
+        v_des[2] = np.clip(v_des[2], -g.v_up, g.v_up)
+        a = g.kv * (v_des - v)
+        q = self.state[0, CABLE]
+        rate = np.cross(self.state[0, OMEGA], q)
+        a[:2] += self.params.g * g.k_swing * q[:2] + g.k_rate * rate[:2]
+        ah = np.linalg.norm(a[:2])
+        if ah > g.a_max:
+            a[:2] *= g.a_max / ah
+        a[2] = np.clip(a[2], -2.0, 2.0)
+        step_max = g.jerk_max * self.physics_dt  # horizontal jerk limit
+        a[:2] = self._a_prev[:2] + np.clip(a[:2] - self._a_prev[:2], -step_max, step_max)
+        self._a_prev = a
+        return a
+
+    def step(self, dt: float) -> list[str]:
+        """Advance ``dt`` seconds; returns events ("crash", "swing", "landed") for the link."""
+        events: list[str] = []
+        n = max(1, int(round(dt / self.physics_dt)))
+        for _ in range(n):
+            if self.crashed or (self.landed and not self.armed):
+                self.time += self.physics_dt
+                continue
+            if self.landed:
+                if self.target is None or self.target[2] <= 0.05:
+                    self.time += self.physics_dt
+                    continue
+                self.landed = False  # take-off
+            a = self._command()
+            self.state, tension = step(self.state, a[None], self.params, self.physics_dt)
+            self.time += self.physics_dt
+            if self.state[0, 2] <= 0.0 and self.state[0, 5] <= 0.0:
+                speed = np.linalg.norm(self.velocity)
+                self.state[0, 2] = 0.0
+                self.state[0, VEL] = 0.0
+                self.landed = True
+                if speed > 3.0:
+                    self.crashed = True
+                    events.append("crash")
+                else:
+                    events.append("landed")
+            s = self.swing
+            self.max_swing = max(self.max_swing, s)
+            if s > self.swing_bound and not self._over_bound:
+                self.swing_violations += 1
+                events.append("swing")
+            self._over_bound = s > self.swing_bound
+            if tension[0] <= 0:
+                events.append("slack")
+        return events

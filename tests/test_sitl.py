@@ -1,0 +1,139 @@
+"""The simulated autopilot and the link client over loopback TCP: mission protocol, arming,
+a whole flight, refusals of bad items, and the GCS failsafe."""
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import sitl  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from cargo_prm.link import Link, LinkError, check_url
+from cargo_prm.missions import mission_from_enu_path
+from sitl.autopilot import Autopilot, SitlConfig
+from sitl.items import items_to_mission, mission_to_items
+
+HOME = (47.3769, 8.5417, 408.0)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def vehicle():
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0,
+                                                         gcs_timeout_s=1.5))
+    stop = threading.Event()
+
+    def serve():
+        last = time.monotonic()
+        while not stop.is_set():
+            now = time.monotonic()
+            ap.advance((now - last) * ap.config.speedup)
+            last = now
+            time.sleep(0.002)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    link = Link(f"tcp:127.0.0.1:{port}")
+    link.wait_heartbeat()
+    yield ap, link
+    stop.set()
+    thread.join(timeout=5)
+    ap.conn.close()
+    link.conn.close()
+
+
+def _mission():
+    path = np.array([[0.0, 0.0, 10.0], [25.0, 0.0, 10.0], [25.0, 20.0, 12.0]])
+    return mission_from_enu_path(path, HOME, hold_s=2.0)
+
+
+def test_upload_verifies_and_download_round_trips(vehicle):
+    ap, link = vehicle
+    mission = _mission()
+    items = mission_to_items(mission)
+    link.upload_mission(items)  # verify=True downloads and compares
+    assert len(ap.store.lists[0]) == len(items)
+    back = items_to_mission(link.download_mission(), mission.home)
+    assert back.close_to(mission, deg=1e-7, metres=1e-3)
+
+
+def test_bad_items_are_refused_and_the_old_mission_kept(vehicle):
+    ap, link = vehicle
+    items = mission_to_items(_mission())
+    link.upload_mission(items)
+    bad = [dict(it) for it in items]
+    bad[2]["x"] = 950_000_000  # latitude 95 degrees
+    with pytest.raises(LinkError, match="refused"):
+        link.upload_mission(bad, verify=False)
+    assert len(ap.store.lists[0]) == len(items)
+    frame = [dict(it) for it in items]
+    frame[1]["frame"] = 7
+    with pytest.raises(LinkError, match="refused"):
+        link.upload_mission(frame, verify=False)
+    assert [it.x for it in ap.store.lists[0]] == [it["x"] for it in items]
+
+
+def test_arming_waits_for_the_position_estimate_and_a_flight_completes(vehicle):
+    ap, link = vehicle
+    link.upload_mission(mission_to_items(_mission()))
+    link.set_mode(4)  # GUIDED
+    link.arm()
+    assert ap.vehicle.armed
+    link.takeoff(10.0)
+    link.start_mission()
+    try:
+        state = link.monitor(90.0)
+    except LinkError:
+        raise AssertionError(f"sim t={ap.vehicle.time:.1f} mode={ap.vehicle.mode} "
+                             f"item={ap.current} events={ap.events[-6:]}") from None
+    assert state["complete"] and state["landed"]
+    assert not ap.vehicle.armed and not ap.vehicle.crashed
+    assert np.linalg.norm(ap.vehicle.position[:2] - [25.0, 20.0]) < 1.5
+    assert state["log"] and state["swing_max"] < 10.0
+
+
+def test_silent_ground_station_triggers_the_failsafe(vehicle):
+    ap, link = vehicle
+    link.upload_mission(mission_to_items(_mission()))
+    link.set_mode(4)
+    link.arm()
+    link.takeoff(10.0)
+    link.start_mission()
+    time.sleep(2.5)  # no heartbeats from us: the vehicle's GCS failsafe fires (1.5 s)
+    assert ap.failsafe_active and ap.vehicle.mode == 6
+    assert any("Failsafe" in t for t in ap.events)
+
+
+def test_clear_all_and_set_current(vehicle):
+    ap, link = vehicle
+    link.upload_mission(mission_to_items(_mission()))
+    m = link.mavutil.mavlink
+    assert link.command(m.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == m.MAV_RESULT_ACCEPTED
+    assert ap.current == 3
+    link.mav.mission_clear_all_send(1, 1, 0)
+    ack = link.recv("MISSION_ACK", 2.0)
+    assert ack is not None and ack.type == m.MAV_MISSION_ACCEPTED
+    assert link.download_mission() == []
+
+
+def test_garbage_on_the_port_is_ignored(vehicle):
+    ap, link = vehicle
+    link.conn.write(b"\xfd\x09garbage\x00\xff" * 20)
+    link.conn.write(bytes(range(256)))
+    assert link.recv("HEARTBEAT", 3.0) is not None
+
+
+def test_bad_link_urls_are_input_errors():
+    from cargo_prm import InputError
+
+    for url in ("http://x", "127.0.0.1:5760", ""):
+        with pytest.raises(InputError):
+            check_url(url)
+    assert check_url("udpin:127.0.0.1:14550") == "udpin:127.0.0.1:14550"
