@@ -199,7 +199,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
             controller = TorchPolicy.load(args.policy or DEFAULT_POLICY)
         elif name == "pd":
-            controller = PDController(a_max=params.a_max)
+            controller = PDController(a_max=task.action_scale)
         else:
             from urban.trajopt import TrajectoryTracker
 

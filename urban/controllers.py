@@ -30,12 +30,12 @@ class Controller(Protocol):
 class PDController:
     """Naive PD position control towards the goal: fast, ignores the load, swings.
 
-    a = kp * (goal - x) - kd * v, in m/s^2, then scaled by ``a_max``.
+    a = kp * (goal - x) - kd * v, in m/s^2, then scaled by the task's ``action_scale``.
     """
 
     kp: float = 1.2
     kd: float = 1.8
-    a_max: float = 6.0
+    a_max: float = 2.0
     name: str = "pd"
 
     def act(self, obs: np.ndarray) -> np.ndarray:

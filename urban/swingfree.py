@@ -7,7 +7,9 @@ validator, so training and roadmap building simulate the same physics.
 
 Observation (12, scaled to about unit size): goal minus quadrotor position / 10 m, velocity /
 5 m/s, cable direction q, and cable rate dq/dt / 3 s^-1 (ENU). Action (3, in [-1, 1]):
-commanded acceleration / ``a_max``. Control period 0.05 s (10 physics steps of 5 ms).
+commanded acceleration / ``action_scale`` (2 m/s^2: swing-free flight never needs more, and a
+smaller range keeps exploration from slinging the load). Control period 0.05 s (10 physics
+steps of 5 ms).
 
 Success: within ``goal_radius`` of the goal with speed under ``success_speed`` and swing under
 ``success_swing``; it ends the episode unless ``terminate_on_success`` is off (training: the
@@ -55,6 +57,7 @@ class TaskConfig:
     success_swing: float = np.deg2rad(3.0)
     swing_bound: float = np.deg2rad(10.0)
     control_dt: float = 0.05
+    action_scale: float = 2.0  # m/s^2 per unit action
     physics_dt: float = DEFAULT_DT
     time_limit: float = 25.0
     # noise and wind
@@ -153,7 +156,7 @@ class SwingFreeSim:
         ``violation`` covers swings past the bound and slack cables.
         """
         c, p = self.task, self.params
-        a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0) * p.a_max
+        a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0) * c.action_scale
         if c.noisy:
             a = a * (1.0 + c.act_noise * self.rng.normal(size=a.shape)) + self.bias
         substeps = int(round(c.control_dt / c.physics_dt))
@@ -181,7 +184,7 @@ class SwingFreeSim:
         reward = (c.w_progress * (self.prev_dist - dist)
                   - c.w_swing * (now_swing / c.swing_bound) ** 2
                   - c.w_rate * rate ** 2
-                  - c.w_action * np.sum((a / p.a_max) ** 2, axis=1)
+                  - c.w_action * np.sum((a / c.action_scale) ** 2, axis=1)
                   - c.w_time
                   - 0.05 * np.where(dist < 2.0, speed, 0.0)
                   + c.w_goal * success)

@@ -23,7 +23,7 @@ of T / intervals.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -166,7 +166,9 @@ class TrajectoryTracker:
                  k_swing: float = 0.8, k_rate: float = 0.15):
         self.params = params or QuadLoadParams()
         self.task = task or TaskConfig()
-        self.optimizer = SwingFreeOptimizer(self.params, self.task.swing_bound)
+        # plan within the commands the task lets a controller give
+        planning = replace(self.params, a_max=min(self.params.a_max, self.task.action_scale))
+        self.optimizer = SwingFreeOptimizer(planning, self.task.swing_bound)
         self.kp, self.kd = kp, kd
         self.k_swing, self.k_rate = k_swing, k_rate
         self.trajectories: list[Trajectory | None] = [None] * batch
@@ -196,4 +198,4 @@ class TrajectoryTracker:
             out[i] = ff[0] + self.kp * (rel[i] - rel_ref) + self.kd * (vel_ref[0] - vel[i])
             out[i, :2] += g * self.k_swing * (q_h[i] - q_ref_h) + self.k_rate * rate_h[i]
         self.time += self.task.control_dt
-        return np.clip(out / self.params.a_max, -1.0, 1.0)
+        return np.clip(out / self.task.action_scale, -1.0, 1.0)
