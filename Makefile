@@ -25,10 +25,8 @@ setup: $(STAMP)
 demo: setup
 	mkdir -p out
 	$(BIN)/cargo-prm indoor plan --out out/path.csv --plot out/plan.png
-	$(BIN)/cargo-prm urban plan --hold 10 --out out/mission.plan --plot out/urban.png
-	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.waypoints
-	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.kml
-	$(BIN)/cargo-prm mission convert out/mission.plan out/mission.geojson
+	$(BIN)/cargo-prm urban plan --hold 10 --out out/urban_mission.plan --plot out/urban.png
+	$(BIN)/cargo-prm demo --out out
 
 test: setup
 	$(BIN)/ruff check .

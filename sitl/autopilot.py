@@ -52,7 +52,13 @@ class Autopilot:
                  checker=None) -> None:
         self.config = config or SitlConfig()
         self.vehicle = vehicle or Vehicle()
-        self.checker = checker  # optional scene collision checker (ENU, scene origin = home)
+        self.checker = checker  # optional scene collision checker (scene ENU frame)
+        self.scene_offset = np.zeros(3)  # home's position in the scene frame
+        if checker is not None:
+            import pymap3d
+
+            e, n, u = pymap3d.geodetic2enu(*self.config.home, *checker.scene.origin)
+            self.scene_offset = np.array([float(e), float(n), float(u)])
         self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
                                                autoreconnect=True)
         self.store = mission_store.MissionStore(self._send)
@@ -394,8 +400,7 @@ class Autopilot:
         if self.checker is None or v.landed or self.now - self._last_check < 0.05:
             return
         self._last_check = self.now
-        if not self.checker.points_free(v.position[None])[0] and v.position[2] > \
-                self.checker.band.min_height:
+        if self.checker.hits_scene((v.position + self.scene_offset)[None])[0]:
             v.crashed = True
             v.armed = False
             v.landed = True

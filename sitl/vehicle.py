@@ -39,6 +39,8 @@ class Vehicle:
     physics_dt: float = 1.0 / 400.0
     gains: GuidanceGains = field(default_factory=GuidanceGains)
     swing_bound: float = np.deg2rad(10.0)
+    policy: object = None  # optional learned controller (act(obs) -> [-1, 1] actions)
+    action_scale: float = 2.0  # m/s^2 per unit policy action
 
     def __post_init__(self) -> None:
         self.state = hover_state(1)
@@ -78,6 +80,14 @@ class Vehicle:
             return self._a_prev
         x, v = self.position, self.velocity
         e = self.target - x
+        if self.policy is not None and np.linalg.norm(e) < 15.0:
+            from urban.swingfree import POS_SCALE, RATE_SCALE, VEL_SCALE
+
+            q = self.state[0, CABLE]
+            rate = np.cross(self.state[0, OMEGA], q)
+            obs = np.concatenate([e / POS_SCALE, v / VEL_SCALE, q, rate / RATE_SCALE])[None]
+            return np.clip(self.policy.act(obs.astype(np.float32))[0], -1, 1) * \
+                self.action_scale
         v_des = g.kp * e
         h = np.linalg.norm(v_des[:2])
         if h > g.v_max:

@@ -192,10 +192,17 @@ class UrbanChecker:
     def points_free(self, points: np.ndarray) -> np.ndarray:
         """(n, 3) quadrotor positions -> bool (n,)."""
         p = np.atleast_2d(np.asarray(points, dtype=float))[:, :3]
-        free = self._band_ok(p)
+        return self._band_ok(p) & ~self.hits_scene(p, check=self._band_ok(p))
+
+    def hits_scene(self, points: np.ndarray, check: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) quadrotor positions -> bool (n,): the vehicle touches or is inside a
+        building (no altitude band, no ground: what a simulator reports as a crash). Only the
+        rows where ``check`` is True are examined (others are False)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))[:, :3]
+        free = np.ones(len(p), dtype=bool) if check is None else check.copy()
         idx = np.flatnonzero(free)
         if idx.size == 0:
-            return free
+            return np.zeros(len(p), dtype=bool)
         v = self.vehicle
         q = p[idx]
         inside = self.inside(np.concatenate([q, q - v.cable_length * EZ]))
@@ -207,8 +214,9 @@ class UrbanChecker:
         check = np.flatnonzero(outside & hard)
         ok = outside.copy()
         ok[check] = ~self._poses_hit_fcl(q[check])
-        free[idx] = ok
-        return free
+        hit = np.zeros(len(p), dtype=bool)
+        hit[idx] = ~ok
+        return hit
 
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(m, 3) starts and ends -> bool (m,): the whole straight move is collision-free."""

@@ -1,0 +1,64 @@
+"""``cargo-prm demo``: plan on the downtown scene, write the mission files, start the simulated
+autopilot on a loopback port, fly the mission sped up, print a summary and write the plots."""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import threading
+import time
+from pathlib import Path
+
+from cargo_prm.cli_args import positive_float
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder")
+    parser.add_argument("--speedup", type=positive_float, default=40.0)
+    parser.set_defaults(handler=run_demo)
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    import json
+
+    from cargo_prm.flight import fly_mission
+    from cargo_prm.fly_cli import plan_mission
+    from cargo_prm.missions import write_mission
+    from sitl.cli import make_autopilot
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    mission = plan_mission(None, None, None, hold=5.0)
+    for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
+        write_mission(args.out / f"mission{suffix}", mission)
+    print(f"planned   {len(mission.items)} items in {time.monotonic() - t0:.1f} s; wrote "
+          f"{args.out}/mission.plan/.waypoints/.kml/.geojson", flush=True)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
+    ap = make_autopilot(f"tcpin:127.0.0.1:{port}", None, home, args.speedup, "pd")
+    stop = threading.Event()
+
+    def serve():
+        last = time.monotonic()
+        while not stop.is_set():
+            now = time.monotonic()
+            ap.advance((now - last) * args.speedup)
+            last = now
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        summary = fly_mission(f"tcp:127.0.0.1:{port}", mission, args.out / "telemetry.csv",
+                              args.out / "flight.png")
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+    summary["swing_violations"] = ap.vehicle.swing_violations
+    print(json.dumps(summary, indent=2))
+    print(f"wrote     {args.out}/telemetry.csv, {args.out}/flight.png "
+          f"(total {time.monotonic() - t0:.0f} s)")
+    return 0

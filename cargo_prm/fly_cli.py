@@ -1,0 +1,63 @@
+"""``cargo-prm fly``: upload a mission to a MAVLink vehicle (ours or ArduPilot/PX4 SITL) and fly
+it, or plan through a scene and fly the plan."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from cargo_prm.cli_args import positive_float, vector
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--link", required=True, help="MAVLink URL, e.g. tcp:127.0.0.1:5760")
+    parser.add_argument("--mission", type=Path, help="mission file (.plan/.waypoints/.kml/"
+                        ".geojson)")
+    parser.add_argument("--scene", type=Path, help="plan through this scene first (with --goal)")
+    parser.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
+    parser.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
+    parser.add_argument("--log", type=Path, default=Path("telemetry.csv"))
+    parser.add_argument("--plot", type=Path, default=Path("flight.png"))
+    parser.add_argument("--timeout", type=positive_float, default=900.0)
+    parser.set_defaults(handler=run_fly)
+
+
+def run_fly(args: argparse.Namespace) -> int:
+    from cargo_prm.errors import InputError
+    from cargo_prm.flight import fly_mission
+    from cargo_prm.link import check_url
+    from cargo_prm.missions import read_mission
+
+    check_url(args.link)
+    if args.log.suffix.lower() != ".csv":
+        raise InputError(f"telemetry log {args.log} must end in .csv")
+    if (args.mission is None) == (args.goal is None):
+        raise InputError("give either --mission FILE or --goal E,N,U (with --scene) to plan")
+    if args.mission is not None:
+        mission = read_mission(args.mission)
+    else:
+        mission = plan_mission(args.scene, args.start, args.goal)
+    summary = fly_mission(args.link, mission, args.log, args.plot, args.timeout)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote     {args.log}, {args.plot}")
+    return 0
+
+
+def plan_mission(scene, start, goal, hold: float = 0.0):
+    import numpy as np
+
+    from cargo_prm.missions import mission_from_enu_path
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from urban.world import UrbanWorld
+
+    world = UrbanWorld.load(scene)
+    s, g = world.default_endpoints() if start is None and goal is None else (None, None)
+    s = np.asarray(start, float) if start is not None else (s if s is not None else
+                                                             world.default_endpoints()[0])
+    g = np.asarray(goal, float) if goal is not None else g
+    roadmap = Roadmap.build(world.space, world.planner, 5000, connection_distance=100.0, seed=0)
+    path = query(roadmap, world.planner, s, g, smooth=True)
+    return mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
+                                 hold_s=hold)
