@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=("sac", "td3"), default="sac")
-    parser.add_argument("--steps", type=int, default=1_000_000)
+    parser.add_argument("--steps", type=int, default=300_000)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=25_000)
@@ -113,25 +113,32 @@ def main(argv: list[str] | None = None) -> int:
                     0.001 * (stats["mean_time"] or 100)
                 if score > best["score"]:
                     best.update(score=score, state=actor.state_dict(), row=row)
+                self.save(final=False)  # keep what we have if the run is stopped
             return True
 
+    def save(final: bool) -> None:
+        """Write the best policy so far, its card data and the learning curve."""
+        torch.save(best["state"], out.with_suffix(".pt"))
+        command = "python tools/train_swingfree.py " + " ".join(
+            argv if argv is not None else sys.argv[1:])
+        meta = {"obs_dim": 12, "act_dim": 3, "hidden": hidden, "activation": "relu",
+                "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
+                "steps": args.steps, "trained_steps": history[-1]["steps"], "finished": final,
+                "envs": args.envs, "command": command.strip(),
+                "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
+                "selected": best["row"], "history": history,
+                "stable_baselines3": __import__("stable_baselines3").__version__,
+                "torch": torch.__version__}
+        write_text_atomic(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+        with open(str(out) + "_curve.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(history[0]))
+            writer.writeheader()
+            writer.writerows(history)
+        _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper())
+
+    Evaluate.save = staticmethod(save)
     model.learn(total_timesteps=args.steps, callback=Evaluate())
-    torch.save(best["state"], out.with_suffix(".pt"))
-    command = "python tools/train_swingfree.py " + " ".join(argv if argv is not None
-                                                             else sys.argv[1:])
-    meta = {"obs_dim": 12, "act_dim": 3, "hidden": hidden, "activation": "relu",
-            "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
-            "steps": args.steps, "envs": args.envs, "command": command.strip(),
-            "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
-            "selected": best["row"], "history": history,
-            "stable_baselines3": __import__("stable_baselines3").__version__,
-            "torch": torch.__version__}
-    write_text_atomic(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
-    with open(str(out) + "_curve.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(history[0]))
-        writer.writeheader()
-        writer.writerows(history)
-    _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper())
+    save(final=True)
     print(f"wrote {out.with_suffix('.pt')} (best at {best['row']['steps']} steps: "
           f"{best['row']['success']:.1%} success)")
     return 0

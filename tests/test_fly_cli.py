@@ -1,0 +1,177 @@
+"""``cargo-prm sitl`` / ``fly`` / ``demo`` from the command line, a lossy link, and bad input."""
+
+import random
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import sitl  # noqa: F401
+from cargo_prm.cli import main
+from cargo_prm.link import Link
+from cargo_prm.missions import mission_from_enu_path, write_mission
+from sitl.autopilot import Autopilot, SitlConfig
+from sitl.items import mission_to_items
+
+HOME = (47.3769, 8.5417, 408.0)
+
+
+def free_port(kind=socket.SOCK_STREAM):
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def serve(ap, stop):
+    last = time.monotonic()
+    while not stop.is_set():
+        now = time.monotonic()
+        ap.advance((now - last) * ap.config.speedup)
+        last = now
+        time.sleep(0.002)
+
+
+def run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [20, 5, 10.0]]), HOME)
+    write_mission(tmp_path / "m.kml", mission)
+    try:
+        code, out, err = run(capsys, "fly", "--link", f"tcp:127.0.0.1:{port}", "--mission",
+                             str(tmp_path / "m.kml"), "--log", str(tmp_path / "t.csv"),
+                             "--plot", str(tmp_path / "f.png"), "--timeout", "90")
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+    assert code == 0, err
+    assert '"reached": 3' in out
+    assert (tmp_path / "t.csv").read_text().startswith("time_boot_ms,lat,lon,alt_rel,swing_deg")
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+
+
+class LossyProxy:
+    """UDP relay on loopback that drops a share of the datagrams and duplicates some."""
+
+    def __init__(self, vehicle_port, drop=0.2, duplicate=0.1, seed=0):
+        self.rng = random.Random(seed)
+        self.drop, self.duplicate = drop, duplicate
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.bind(("127.0.0.1", 0))
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.client = None
+        self.port = self.front.getsockname()[1]
+        self.stop = threading.Event()
+        for sock in (self.front, self.back):
+            sock.settimeout(0.05)
+        self.threads = [threading.Thread(target=self._pump, args=(self.front, True), daemon=True),
+                        threading.Thread(target=self._pump, args=(self.back, False), daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def _pump(self, sock, from_client):
+        deadline = time.monotonic() + 120  # bounded: stops by itself
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                data, addr = sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            if from_client:
+                self.client = addr
+            target = self.vehicle if from_client else self.client
+            out = self.back if from_client else self.front
+            if target is None or self.rng.random() < self.drop:
+                continue
+            copies = 2 if self.rng.random() < self.duplicate else 1
+            for _ in range(copies):
+                out.sendto(data, target)
+
+    def close(self):
+        self.stop.set()
+        for t in self.threads:
+            t.join(timeout=2)
+        self.front.close()
+        self.back.close()
+
+
+def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
+    vport = free_port(socket.SOCK_DGRAM)
+    ap = Autopilot(f"udpin:127.0.0.1:{vport}", SitlConfig(home=HOME, speedup=20.0,
+                                                          gcs_timeout_s=4.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    proxy = LossyProxy(vport)
+    link = Link(f"udpout:127.0.0.1:{proxy.port}")
+    try:
+        link.heartbeat()
+        link._last_hb = 0.0
+        deadline = time.monotonic() + 10
+        while ap.conn.last_address is None and time.monotonic() < deadline:
+            link._last_hb = 0.0
+            link.heartbeat()
+            time.sleep(0.2)
+        link.wait_heartbeat()
+        path = np.array([[0, 0, 10.0], [15, 0, 10.0], [15, 10, 12.0], [0, 10, 12.0]])
+        mission = mission_from_enu_path(path, HOME)
+        items = mission_to_items(mission)
+        link.upload_mission(items)  # verified by download through the same lossy relay
+        assert len(ap.store.lists[0]) == len(items)
+        link.set_mode(4)
+        link.arm()
+        link.takeoff(10.0)
+        link.start_mission()
+        state = link.monitor(90.0)
+        assert state["complete"] and state["landed"]
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        proxy.close()
+        ap.conn.close()
+        link.conn.close()
+
+
+@pytest.mark.parametrize("argv,code,message", [
+    (["fly", "--link", "http://example", "--mission", "m.plan"], 2, "not one pymavlink"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}"], 1, "cannot open"),
+    (["fly", "--link", "tcp:127.0.0.1:5760"], 2, "either --mission"),
+    (["sitl", "--listen", "tcpin:10.1.2.3:5760", "--duration", "1"], 2, "only loopback"),
+    (["sitl", "--listen", "carrier-pigeon", "--duration", "1"], 2, "not one pymavlink"),
+])
+def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code, message):
+    monkeypatch.chdir(tmp_path)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [20, 5, 10.0]]), HOME)
+    write_mission(tmp_path / "m.plan", mission)
+    fill = {"{closed}": str(free_port()), "{mission}": str(tmp_path / "m.plan")}
+    argv = [a.replace("{closed}", fill["{closed}"]).replace("{mission}", fill["{mission}"])
+            for a in argv]
+    got, _, err = run(capsys, *argv)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert got == code and len(lines) == 1 and message in lines[0], err
+
+
+@pytest.mark.slow
+def test_demo_plans_and_flies_downtown(tmp_path, capsys):
+    code, out, err = run(capsys, "demo", "--out", str(tmp_path))
+    assert code == 0, err
+    assert '"reached": ' in out and (tmp_path / "flight.png").exists()
+    for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
+        assert (tmp_path / f"mission{suffix}").exists()
