@@ -126,23 +126,33 @@ class Link:
                 raise LinkError("the mission read back from the vehicle differs from the upload")
 
     def _serve_items(self, items, mission_type, timeout):
-        """Answer item requests until the vehicle's MISSION_ACK; None on a time-out."""
+        """Answer item requests until the vehicle's MISSION_ACK. When the vehicle falls silent
+        after the last item (its ACK lost), send that item again, up to ``retries`` times;
+        returns None if it stays silent."""
+        last_sent, silent = None, 0
         while True:
             msg = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout)
             if msg is None:
-                return None
+                if last_sent != len(items) - 1 or silent >= self.config.retries:
+                    return None
+                silent += 1
+                self._send_item(items, last_sent, mission_type)
+                continue
             if msg.get_type() == "MISSION_ACK":
                 if getattr(msg, "mission_type", 0) == mission_type:
                     return msg.type
                 continue
             if not 0 <= msg.seq < len(items):
                 continue
-            it = items[msg.seq]
-            self.mav.mission_item_int_send(
-                self.target_system, self.target_component, msg.seq, it["frame"], it["command"],
-                it.get("current", 0), it.get("autocontinue", 1), *it["params"], it["x"],
-                it["y"], it["z"], mission_type)
+            self._send_item(items, msg.seq, mission_type)
+            last_sent = msg.seq
 
+    def _send_item(self, items, seq, mission_type) -> None:
+        it = items[seq]
+        self.mav.mission_item_int_send(
+            self.target_system, self.target_component, seq, it["frame"], it["command"],
+            it.get("current", 0), it.get("autocontinue", 1), *it["params"], it["x"], it["y"],
+            it["z"], mission_type)
 
     def download_mission(self, mission_type: int = 0) -> list[dict]:
         m = self.mavutil.mavlink

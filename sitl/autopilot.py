@@ -118,7 +118,7 @@ class Autopilot:
         remaining = min(sim_dt, max_step)
         while True:
             self.handle_incoming()
-            self.store.poll(self.now)
+            self.store.poll(time.monotonic())
             if remaining <= 1e-9:
                 break
             dt = min(chunk, remaining)
@@ -156,9 +156,9 @@ class Autopilot:
                 self.statustext("GCS link regained")
             return
         handler = {
-            "MISSION_COUNT": lambda m: self.store.on_count(m, self.now),
-            "MISSION_ITEM_INT": lambda m: self.store.on_item(m, self.now),
-            "MISSION_ITEM": lambda m: self.store.on_item(m, self.now),
+            "MISSION_COUNT": lambda m: self.store.on_count(m, time.monotonic()),
+            "MISSION_ITEM_INT": lambda m: self.store.on_item(m, time.monotonic()),
+            "MISSION_ITEM": lambda m: self.store.on_item(m, time.monotonic()),
             "MISSION_REQUEST_LIST": self.store.on_request_list,
             "MISSION_REQUEST_INT": self.store.on_request,
             "MISSION_REQUEST": self.store.on_request,

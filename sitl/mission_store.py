@@ -1,7 +1,7 @@
 """The vehicle side of the MAVLink mission protocol, for mission, fence and rally lists.
 
 Upload: MISSION_COUNT -> (MISSION_REQUEST_INT seq -> MISSION_ITEM_INT seq)* -> MISSION_ACK.
-A request that gets no item within ``item_timeout`` is repeated up to ``retries`` times, then
+A request that gets no item within the time-out is repeated up to ``retries`` times, then
 the upload is cancelled (MAV_MISSION_OPERATION_CANCELLED) and the previous list is kept. An
 item that is malformed or out of range ends the upload with the matching MAV_MISSION_* error,
 again keeping the previous list. A legacy MISSION_ITEM (float coordinates) is accepted in place
@@ -9,6 +9,11 @@ of MISSION_ITEM_INT. Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then each
 MISSION_REQUEST_INT / MISSION_REQUEST is answered with MISSION_ITEM_INT. MISSION_CLEAR_ALL
 empties a list. Frames 0/3/10 and their deprecated _INT twins 5/6/11 are accepted with the same
 meaning. As ArduPilot does, item 0 of the mission list is the home position.
+
+The time-out starts at ``item_timeout`` (1.5 s, the MAVLink guide's default for an unknown
+link) and then adapts to the link: five times the smoothed round trip of the answered requests,
+at least ``min_timeout``, so that a lossy but fast link (loopback) is not slowed to the
+worst case. Times are wall-clock seconds: the link is real even when the simulation runs fast.
 """
 
 from __future__ import annotations
@@ -52,9 +57,12 @@ class Upload:
 class MissionStore:
     """Holds the lists and runs transfers; ``send(msg)`` puts a message on the wire."""
 
-    def __init__(self, send, item_timeout: float = 1.5, retries: int = 5) -> None:
+    def __init__(self, send, item_timeout: float = 1.5, retries: int = 10,
+                 min_timeout: float = 0.02) -> None:
         self.send = send
-        self.item_timeout, self.retries = item_timeout, retries
+        self.item_timeout, self.retries, self.min_timeout = item_timeout, retries, min_timeout
+        self.rtt: float | None = None
+        self.completed: tuple[int, int] | None = None  # (mission_type, count) of the last upload
         self.lists: dict[int, list[Item]] = {0: [], 1: [], 2: []}
         self.upload: Upload | None = None
         self.changed = False  # set when a mission list was replaced
@@ -73,9 +81,16 @@ class MissionStore:
         if msg.count > 1000:
             self._ack(msg, mav.MAV_MISSION_NO_SPACE, mtype)
             return
+        self.completed = None
         self.upload = Upload(msg.count, mtype, sysid=msg.get_srcSystem(),
                              compid=msg.get_srcComponent())
         self._request(now)
+
+    @property
+    def timeout(self) -> float:
+        if self.rtt is None:
+            return self.item_timeout
+        return min(self.item_timeout, max(self.min_timeout, 5.0 * self.rtt))
 
     def _request(self, now: float) -> None:
         up = self.upload
@@ -86,12 +101,18 @@ class MissionStore:
     def on_item(self, msg, now: float) -> None:
         up = self.upload
         if up is None:
+            # the last item again: our ACK was lost, say it again
+            if self.completed == (getattr(msg, "mission_type", 0), msg.seq + 1):
+                self._ack(msg, mav.MAV_MISSION_ACCEPTED, self.completed[0])
             return
         mtype = getattr(msg, "mission_type", 0)
         if mtype != up.mission_type or msg.seq != up.next_seq:
             if msg.seq < up.next_seq:  # a duplicate: ask again for what we need
                 self._request(now)
             return
+        if up.tries == 0:  # an answer to a first request: a clean round-trip sample
+            sample = max(now - up.last_request, 0.0)
+            self.rtt = sample if self.rtt is None else 0.8 * self.rtt + 0.2 * sample
         item, error = _to_item(msg, mtype)
         if error is not None:
             self.upload = None
@@ -106,12 +127,13 @@ class MissionStore:
         self.lists[mtype] = up.items
         self.changed = mtype == 0
         self.upload = None
+        self.completed = (mtype, up.count)
         self._ack_to(up, mav.MAV_MISSION_ACCEPTED)
 
     def poll(self, now: float) -> None:
         """Re-request on time-out; cancel after ``retries`` repeats (old list kept)."""
         up = self.upload
-        if up is None or now - up.last_request < self.item_timeout:
+        if up is None or now - up.last_request < self.timeout:
             return
         if up.tries >= self.retries:
             self.upload = None

@@ -125,7 +125,7 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
         link.heartbeat()
         link._last_hb = 0.0
         deadline = time.monotonic() + 10
-        while ap.conn.last_address is None and time.monotonic() < deadline:
+        while ap.last_gcs == 0.0 and time.monotonic() < deadline:
             link._last_hb = 0.0
             link.heartbeat()
             time.sleep(0.2)
