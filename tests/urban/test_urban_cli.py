@@ -123,3 +123,19 @@ def test_mission_commands_refuse_bad_files(tmp_path, capsys):
     assert not (tmp_path / "x.kml").exists()
     code, _, err = run(capsys, "mission", "convert", str(good), str(tmp_path / "x.doc"))
     assert code == 2 and "unknown extension" in one_line(err)
+
+
+def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
+    plot, table = tmp_path / "flight.png", tmp_path / "eval.json"
+    code, out, err = run(capsys, "urban", "eval-controller", "--controller", "all", "--tasks",
+                         "6", "--plot", str(plot), "--json", str(table))
+    assert code == 0, err
+    rows = json.loads(table.read_text())
+    assert [r["controller"] for r in rows] == ["rl", "pd", "mpc"]
+    mpc = rows[2]
+    assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
+    assert rows[1]["violations"] >= 5  # the naive PD swings past the bound
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    code, _, err = run(capsys, "urban", "eval-controller", "--policy", str(tmp_path / "none"),
+                       "--controller", "rl", "--tasks", "2", "--plot", str(plot))
+    assert code == 2 and "needs" in one_line(err)
