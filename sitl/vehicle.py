@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from urban.dynamics import CABLE, OMEGA, POS, VEL, QuadLoadParams, hover_state, step, swing_angle
+from urban.dynamics import CABLE, OMEGA, POS, VEL, QuadLoadParams, hover_state, swing_angle
+from urban.dynamics_jit import step_one
 
 MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
 MODE_NAMES = {v: k for k, v in MODES.items()}
@@ -39,6 +40,7 @@ class Vehicle:
     physics_dt: float = 1.0 / 400.0
     gains: GuidanceGains = field(default_factory=GuidanceGains)
     swing_bound: float = np.deg2rad(10.0)
+    guidance_dt: float = 1.0 / 50.0  # s, the position loop's period (physics runs faster)
     policy: object = None  # optional learned controller (act(obs) -> [-1, 1] actions)
     action_scale: float = 2.0  # m/s^2 per unit policy action
 
@@ -55,6 +57,11 @@ class Vehicle:
         self.swing_violations = 0
         self._over_bound = False
         self._a_prev = np.zeros(3)
+        self._a_hold = np.zeros(3)
+        self._until_guidance = 0.0
+        from urban.dynamics_jit import pack
+
+        self._packed = pack(self.params)
 
     # ----------------------------------------------------------------- state
     @property
@@ -101,7 +108,7 @@ class Vehicle:
         if ah > g.a_max:
             a[:2] *= g.a_max / ah
         a[2] = np.clip(a[2], -2.0, 2.0)
-        step_max = g.jerk_max * self.physics_dt  # horizontal jerk limit
+        step_max = g.jerk_max * self.guidance_dt  # horizontal jerk limit
         a[:2] = self._a_prev[:2] + np.clip(a[:2] - self._a_prev[:2], -step_max, step_max)
         self._a_prev = a
         return a
@@ -119,8 +126,13 @@ class Vehicle:
                     self.time += self.physics_dt
                     continue
                 self.landed = False  # take-off
-            a = self._command()
-            self.state, tension = step(self.state, a[None], self.params, self.physics_dt)
+                self._until_guidance = 0.0
+            if self._until_guidance <= 1e-12:
+                self._a_hold = self._command()
+                self._until_guidance += self.guidance_dt
+            self._until_guidance -= self.physics_dt
+            new, tension = step_one(self.state[0], self._a_hold, self._packed, self.physics_dt)
+            self.state[0] = new
             self.time += self.physics_dt
             if self.state[0, 2] <= 0.0 and self.state[0, 5] <= 0.0:
                 speed = np.linalg.norm(self.velocity)
@@ -138,6 +150,6 @@ class Vehicle:
                 self.swing_violations += 1
                 events.append("swing")
             self._over_bound = s > self.swing_bound
-            if tension[0] <= 0:
+            if tension <= 0:
                 events.append("slack")
         return events

@@ -135,3 +135,23 @@ def test_tension_positive_in_normal_manoeuvres_and_slack_detected():
     s[1, CABLE] = -E3
     _, t = step(s, np.zeros((2, 3)), P)
     assert t[0] < 0 < t[1]
+
+
+@pytest.mark.parametrize("coupled", [True, False])
+def test_compiled_single_vehicle_step_equals_the_batched_kernel(coupled):
+    from urban.dynamics_jit import pack, step_one
+
+    rng = np.random.default_rng(7)
+    p = replace(P, drag_quad=0.2, drag_load=0.05, coupled=coupled)
+    packed = pack(p)
+    s = tilted(1, 0.3)
+    s[0, OMEGA] = [0.1, 0.5, 0.0]
+    s[0, OMEGA] -= np.dot(s[0, OMEGA], s[0, CABLE]) * s[0, CABLE]
+    one = s[0].copy()
+    wind = np.array([1.0, -0.5, 0.1])
+    for _ in range(300):
+        a = rng.uniform(-7, 7, 3)
+        s, t_batch = step(s, a[None], p, wind=wind[None])
+        one, t_one = step_one(one, a, packed, DEFAULT_DT, wind)
+        assert abs(t_batch[0] - t_one) < 1e-9
+    assert np.abs(s[0] - one).max() < 1e-12

@@ -1,0 +1,102 @@
+"""A compiled (numba) single-vehicle twin of :func:`urban.dynamics.step`, for simulators that
+step one vehicle at a high rate (the SITL's 400 Hz). Same equations, same saturation, same RK4
+and projection; ``tests/urban/test_dynamics.py`` checks it against the batched kernel."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    njit = None
+
+from urban.dynamics import QuadLoadParams
+
+
+def _saturate(a, a_max, tilt_max, g):  # pragma: no cover - compiled
+    out = a.copy()
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2)
+    if n > a_max:
+        out *= a_max / max(n, 1e-12)
+    out[2] = max(out[2], -0.9 * g)
+    h = math.sqrt(out[0] ** 2 + out[1] ** 2)
+    h_max = (out[2] + g) * math.tan(tilt_max)
+    if h > h_max:
+        scale = h_max / max(h, 1e-12)
+        out[0] *= scale
+        out[1] *= scale
+    return out
+
+
+def _cross(a, b):  # pragma: no cover - compiled
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _deriv(s, a_sat, p, wind):  # pragma: no cover - compiled
+    mq, ml, L, g, tau, kq, kl, coupled = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    M = mq + ml
+    v, q, w, a_f = s[3:6], s[6:9], s[9:12], s[12:15]
+    q_dot = _cross(w, q)
+    v_load = v + L * q_dot
+    d_quad = -kq * (v - wind)
+    d_load = -kl * (v_load - wind)
+    q_dot2 = q_dot[0] ** 2 + q_dot[1] ** 2 + q_dot[2] ** 2
+    e3 = np.array([0.0, 0.0, 1.0])
+    if coupled > 0.5:
+        f_quad = M * (a_f + g * e3) + d_quad
+        tension = ((mq * (q[0] * d_load[0] + q[1] * d_load[1] + q[2] * d_load[2])
+                    - ml * (q[0] * f_quad[0] + q[1] * f_quad[1] + q[2] * f_quad[2])) / M
+                   + (mq * ml * L / M) * q_dot2)
+        v_dot = (f_quad + tension * q) / mq - g * e3
+        w_dot = _cross(q, d_load / ml - f_quad / mq) / L
+    else:
+        v_dot = a_f + d_quad / mq
+        rel = d_load / ml - g * e3 - v_dot
+        w_dot = _cross(q, rel) / L
+        tension = ml * (-(q[0] * rel[0] + q[1] * rel[1] + q[2] * rel[2]) + L * q_dot2)
+    out = np.empty(15)
+    out[0:3] = v
+    out[3:6] = v_dot
+    out[6:9] = q_dot
+    out[9:12] = w_dot
+    out[12:15] = (a_sat - a_f) / tau
+    return out, tension
+
+
+def _step(s, a_cmd, p, dt, wind):  # pragma: no cover - compiled
+    a_sat = _saturate(a_cmd, p[8], p[9], p[3])
+    k1, t1 = _deriv(s, a_sat, p, wind)
+    k2, t2 = _deriv(s + 0.5 * dt * k1, a_sat, p, wind)
+    k3, t3 = _deriv(s + 0.5 * dt * k2, a_sat, p, wind)
+    k4, t4 = _deriv(s + dt * k3, a_sat, p, wind)
+    new = s + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    q = new[6:9]
+    q /= math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2)
+    w = new[9:12]
+    w -= (w[0] * q[0] + w[1] * q[1] + w[2] * q[2]) * q
+    return new, min(min(t1, t2), min(t3, t4))
+
+
+if njit is not None:
+    _saturate = njit(cache=True)(_saturate)
+    _cross = njit(cache=True)(_cross)
+    _deriv = njit(cache=True)(_deriv)
+    _step = njit(cache=True)(_step)
+
+
+def pack(p: QuadLoadParams) -> np.ndarray:
+    """The parameters as the compiled kernel takes them."""
+    return np.array([p.m_quad, p.m_load, p.cable_length, p.g, p.tau, p.drag_quad, p.drag_load,
+                     1.0 if p.coupled else 0.0, p.a_max, p.tilt_max])
+
+
+def step_one(state: np.ndarray, a_cmd: np.ndarray, packed: np.ndarray, dt: float,
+             wind: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """One RK4 step of one vehicle: (15,) state, (3,) command -> new state, min tension."""
+    w = np.zeros(3) if wind is None else np.asarray(wind, dtype=float)
+    return _step(np.asarray(state, dtype=float), np.asarray(a_cmd, dtype=float), packed,
+                 float(dt), w)
