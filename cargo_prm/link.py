@@ -211,13 +211,18 @@ class Link:
             raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result})")
 
     def start_mission(self) -> None:
+        """ArduPilot: mode AUTO. PX4: DO_SET_MODE with main mode AUTO (4), sub mode MISSION (4).
+        Others: MAV_CMD_MISSION_START."""
         m = self.mavutil.mavlink
         if self.autopilot == m.MAV_AUTOPILOT_ARDUPILOTMEGA:
             self.set_mode(3)  # Copter AUTO
+            return
+        if self.autopilot == m.MAV_AUTOPILOT_PX4:
+            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
         else:
             result = self.command(m.MAV_CMD_MISSION_START, 0, 0)
-            if result != m.MAV_RESULT_ACCEPTED:
-                raise LinkError(f"the vehicle refused to start the mission ({result})")
+        if result != m.MAV_RESULT_ACCEPTED:
+            raise LinkError(f"the vehicle refused to start the mission (MAV_RESULT {result})")
 
     def monitor(self, timeout: float, on_update=None) -> dict:
         """Follow the flight until the mission is complete and the vehicle has landed.

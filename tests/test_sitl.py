@@ -109,6 +109,13 @@ def test_silent_ground_station_triggers_the_failsafe(vehicle):
     time.sleep(2.5)  # no heartbeats from us: the vehicle's GCS failsafe fires (1.5 s)
     assert ap.failsafe_active and ap.vehicle.mode == 6
     assert any("Failsafe" in t for t in ap.events)
+    texts = []  # and the client sees the vehicle say so
+    deadline = time.monotonic() + 3
+    while time.monotonic() < deadline and not any("Failsafe" in t for t in texts):
+        msg = link.recv("STATUSTEXT", 0.5)
+        if msg is not None:
+            texts.append(msg.text)
+    assert any("Failsafe" in t for t in texts)
 
 
 def test_clear_all_and_set_current(vehicle):
@@ -137,3 +144,45 @@ def test_bad_link_urls_are_input_errors():
         with pytest.raises(InputError):
             check_url(url)
     assert check_url("udpin:127.0.0.1:14550") == "udpin:127.0.0.1:14550"
+
+
+def test_message_interval_and_request_message(vehicle):
+    ap, link = vehicle
+    m = link.mavutil.mavlink
+    assert link.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 20_000) == m.MAV_RESULT_ACCEPTED
+    assert ap.rates["GLOBAL_POSITION_INT"] == pytest.approx(50.0)
+    assert link.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1) == m.MAV_RESULT_ACCEPTED
+    assert ap.rates["ATTITUDE"] == 0.0
+    assert link.command(m.MAV_CMD_REQUEST_MESSAGE, 242) == m.MAV_RESULT_ACCEPTED
+    home = link.recv("HOME_POSITION", 2.0)
+    assert home is not None and home.latitude == int(HOME[0] * 1e7)
+    assert link.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000) == m.MAV_RESULT_UNSUPPORTED
+
+
+def test_fence_and_rally_lists_are_separate(vehicle):
+    ap, link = vehicle
+    mission = mission_to_items(_mission())
+    link.upload_mission(mission)
+    fence = [{"seq": 0, "frame": 3, "command": 5003, "params": (50.0, 0, 0, 0),
+              "x": int(HOME[0] * 1e7), "y": int(HOME[1] * 1e7), "z": 0.0}]
+    link.upload_mission(fence, mission_type=1)
+    assert len(ap.store.lists[1]) == 1 and len(ap.store.lists[0]) == len(mission)
+    assert link.download_mission(mission_type=1)[0]["command"] == 5003
+
+
+def test_flying_into_a_building_is_reported_as_a_crash():
+    from urban.world import UrbanWorld
+
+    port = free_port()
+    world = UrbanWorld.load()
+    home = world.scene.origin
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=home), checker=world.checker)
+    building = world.scene.buildings()[0].bounds.mean(axis=0)
+    v = ap.vehicle
+    v.armed, v.landed = True, False
+    v.state[0, :3] = [building[0], building[1], 5.0]
+    v.target = v.position
+    ap.advance(0.2)
+    assert v.crashed and not v.armed
+    assert any("Crash" in t for t in ap.events)
+    ap.conn.close()
