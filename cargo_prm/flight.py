@@ -59,7 +59,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
             sys.stderr.flush()
 
         t1 = time.monotonic()
-        state = link.monitor(timeout, on_update=show)
+        state = link.monitor(timeout, on_update=show, last_seq=len(items) - 1)
         if progress:
             sys.stderr.write("\n")
         flight_s = time.monotonic() - t1

@@ -211,23 +211,29 @@ class Link:
             raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result})")
 
     def start_mission(self) -> None:
-        """ArduPilot: mode AUTO. PX4: DO_SET_MODE with main mode AUTO (4), sub mode MISSION (4).
-        Others: MAV_CMD_MISSION_START."""
+        """ArduPilot: mode AUTO. Others (PX4 and PX4-like): DO_SET_MODE with main mode AUTO (4),
+        sub mode MISSION (4), falling back to MAV_CMD_MISSION_START."""
         m = self.mavutil.mavlink
         if self.autopilot == m.MAV_AUTOPILOT_ARDUPILOTMEGA:
             self.set_mode(3)  # Copter AUTO
             return
-        if self.autopilot == m.MAV_AUTOPILOT_PX4:
-            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
-        else:
+        try:
+            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4,
+                                  retries=2)
+        except LinkError:
+            result = None
+        if result != m.MAV_RESULT_ACCEPTED:
             result = self.command(m.MAV_CMD_MISSION_START, 0, 0)
         if result != m.MAV_RESULT_ACCEPTED:
             raise LinkError(f"the vehicle refused to start the mission (MAV_RESULT {result})")
 
-    def monitor(self, timeout: float, on_update=None) -> dict:
+    def monitor(self, timeout: float, on_update=None, last_seq: int | None = None) -> dict:
         """Follow the flight until the mission is complete and the vehicle has landed.
 
-        Returns a summary; ``on_update(state dict)`` is called for every position report."""
+        Complete: MISSION_CURRENT reports MISSION_STATE_COMPLETE, or MISSION_ITEM_REACHED has
+        come for ``last_seq``. Landed: EXTENDED_SYS_STATE says on the ground; a vehicle that
+        never sends EXTENDED_SYS_STATE is taken as done when complete (``landed`` is then None).
+        Returns a summary; ``on_update(state, row)`` is called for every position report."""
         m = self.mavutil.mavlink
         deadline = time.monotonic() + timeout
         state = {"reached": [], "swing_max": 0.0, "landed": False, "complete": False,
@@ -248,12 +254,15 @@ class Link:
             elif kind == "MISSION_ITEM_REACHED":
                 if msg.seq not in state["reached"]:
                     state["reached"].append(msg.seq)
+                if last_seq is not None and msg.seq >= last_seq:
+                    state["complete"] = True
             elif kind == "MISSION_CURRENT":
                 state["current"] = msg.seq
                 if getattr(msg, "mission_state", 0) == m.MISSION_STATE_COMPLETE:
                     state["complete"] = True
             elif kind == "EXTENDED_SYS_STATE":
                 state["landed"] = msg.landed_state == m.MAV_LANDED_STATE_ON_GROUND
+                state["landed_known"] = True
             elif kind == "NAMED_VALUE_FLOAT" and msg.name.rstrip("\x00") == "SWING":
                 state["swing"] = msg.value
                 state["swing_max"] = max(state["swing_max"], msg.value)
@@ -263,7 +272,9 @@ class Link:
                     state["failsafe"] = msg.text
                 if "Crash" in msg.text:
                     raise LinkError(f"the vehicle reports: {msg.text}")
-            if state["complete"] and state["landed"]:
+            if state["complete"] and (state["landed"] or not state.get("landed_known")):
+                if not state.get("landed_known"):
+                    state["landed"] = None
                 return state
         raise LinkError(f"the mission did not finish within {timeout:g} s")
 

@@ -85,3 +85,87 @@ def test_mavsdk_flies_a_mission_on_our_sitl():
     assert len(ap.store.lists[0]) == len(raw)
     assert np.linalg.norm(ap.vehicle.position[:2] - [20.0, 10.0]) < 1.5
     assert ap.vehicle.landed and not ap.vehicle.crashed
+
+
+def test_our_client_flies_a_vehicle_that_is_not_ours():
+    """MAVSDK's server plugins (MissionRawServer, ActionServer) play the vehicle: our link
+    client uploads and verifies a mission, arms, starts it (DO_SET_MODE, PX4 style) and sees
+    every item reached."""
+    from mavsdk.asyncio.plugins.action_server.action_server import ActionServerAsync
+    from mavsdk.asyncio.plugins.mission_raw_server.mission_raw_server import (
+        MissionRawServerAsync,
+    )
+    from mavsdk.plugins.action_server import AllowableFlightModes, FlightMode
+
+    from cargo_prm.link import Link
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    events = []
+    stop = threading.Event()
+
+    async def vehicle():
+        config = mavsdk_asyncio.Configuration.create_with_component_type(
+            mavsdk_asyncio.ComponentType.AUTOPILOT)
+        async with mavsdk_asyncio.Mavsdk(config) as mavsdk:
+            await mavsdk.add_any_connection(f"tcpin://127.0.0.1:{port}")
+            component = await mavsdk.server_component(0)
+            action, missions = ActionServerAsync(component), MissionRawServerAsync(component)
+            await action.set_armable(True, True)
+            await action.set_disarmable(True, True)
+            await action.set_allowable_flight_modes(AllowableFlightModes(
+                can_auto_mode=True, can_guided_mode=True, can_stabilize_mode=True,
+                can_auto_rtl_mode=True, can_auto_takeoff_mode=True, can_auto_land_mode=True,
+                can_auto_loiter_mode=True))
+            uploaded = []
+
+            async def on_mission():
+                async for _, plan in missions.subscribe_incoming_mission():
+                    uploaded[:] = plan.mission_items
+                    events.append(("mission", len(uploaded)))
+
+            async def on_arm():
+                async for _, _arm in action.subscribe_arm_disarm():
+                    events.append(("arm",))
+
+            async def on_mode():
+                async for _, mode in action.subscribe_flight_mode_change():
+                    events.append(("mode", mode))
+                    if mode == FlightMode.MISSION:
+                        for _ in uploaded:  # "fly" each item
+                            await asyncio.sleep(0.1)
+                            await missions.set_current_item_complete()
+
+            tasks = [asyncio.create_task(c()) for c in (on_mission, on_arm, on_mode)]
+            while not stop.is_set():
+                await asyncio.sleep(0.05)
+            for task in tasks:
+                task.cancel()
+
+    thread = threading.Thread(target=lambda: asyncio.run(vehicle()), daemon=True)
+    thread.start()
+    time.sleep(1.0)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [20, 0, 10.0]]), HOME)
+    items = mission_to_items(mission, home_item=False)  # not ArduPilot: no home item
+    link = None
+    try:
+        deadline = time.monotonic() + 10
+        while link is None and time.monotonic() < deadline:
+            try:
+                link = Link(f"tcp:127.0.0.1:{port}")
+            except Exception:
+                time.sleep(0.2)
+        link.wait_heartbeat()
+        link.upload_mission(items)  # verified by downloading from MAVSDK's server
+        link.arm(wait=5.0)
+        link.start_mission()
+        state = link.monitor(15.0, last_seq=len(items) - 1)
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        if link is not None:
+            link.conn.close()
+    assert state["complete"] and sorted(state["reached"]) == list(range(len(items)))
+    assert ("mission", len(items)) in events and ("arm",) in events
+    assert any(e[0] == "mode" and e[1] == FlightMode.MISSION for e in events)
