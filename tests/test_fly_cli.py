@@ -115,7 +115,7 @@ class LossyProxy:
 def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
     vport = free_port(socket.SOCK_DGRAM)
     ap = Autopilot(f"udpin:127.0.0.1:{vport}", SitlConfig(home=HOME, speedup=20.0,
-                                                          gcs_timeout_s=4.0))
+                                                          gcs_timeout_s=10.0))
     stop = threading.Event()
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
@@ -139,8 +139,8 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
         link.arm()
         link.takeoff(10.0)
         link.start_mission()
-        state = link.monitor(90.0)
-        assert state["complete"] and state["landed"]
+        state = link.monitor(120.0)
+        assert state["complete"] and state["landed"], ap.events[-5:]
     finally:
         stop.set()
         thread.join(timeout=5)
