@@ -175,3 +175,32 @@ def test_demo_plans_and_flies_downtown(tmp_path, capsys):
     assert '"reached": ' in out and (tmp_path / "flight.png").exists()
     for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
         assert (tmp_path / f"mission{suffix}").exists()
+
+
+def test_sitl_command_serves_mavlink2_heartbeats_over_udp():
+    import subprocess
+    import sys
+
+    port = free_port(socket.SOCK_DGRAM)
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", port))
+    listener.settimeout(20)
+    proc = subprocess.Popen([sys.executable, "-m", "cargo_prm.cli", "sitl", "--listen",
+                             f"udpout:127.0.0.1:{port}", "--speedup", "5", "--duration", "8"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+
+        parser = mav.MAVLink(None)
+        kinds = set()
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not {"HEARTBEAT", "GLOBAL_POSITION_INT"} <= kinds:
+            data, _ = listener.recvfrom(65535)
+            assert data[0] == 0xFD  # MAVLink 2 framing
+            for msg in parser.parse_buffer(data) or []:
+                kinds.add(msg.get_type())
+        assert {"HEARTBEAT", "GLOBAL_POSITION_INT"} <= kinds
+    finally:
+        proc.wait(timeout=30)
+        listener.close()
+    assert proc.returncode == 0, proc.stderr
