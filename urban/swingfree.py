@@ -72,14 +72,14 @@ class TaskConfig:
     drag_load: float = 0.03
     noisy: bool = True
     # reward weights
-    w_progress: float = 1.0
+    w_progress: float = 5.0
     w_swing: float = 0.05
     w_rate: float = 0.05
     w_action: float = 0.02
     w_time: float = 0.01
     w_goal: float = 1.0  # per step inside the success conditions
     penalty: float = 10.0  # on a violation (which ends the episode)
-    w_excess: float = 2.0  # per step, per bound of swing beyond the bound (training)
+    w_excess: float = 0.5  # per step, per bound of swing beyond the bound (training)
     terminate_on_success: bool = True
     terminate_on_violation: bool = True
 
