@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import sitl  # noqa: F401
-from cargo_prm.cli import main
 from cargo_prm.link import Link
 from cargo_prm.missions import mission_from_enu_path, write_mission
 from sitl.autopilot import Autopilot, SitlConfig
 from sitl.items import mission_to_items
+from tests.cli_helpers import run
 
 HOME = (47.3769, 8.5417, 408.0)
 
@@ -31,15 +31,6 @@ def serve(ap, stop):
         ap.advance((now - last) * ap.config.speedup)
         last = now
         time.sleep(0.002)
-
-
-def run(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):

@@ -5,27 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from cargo_prm.cli import main
 from cargo_prm.missions import read_mission
 from cargo_prm.resources import scenes_dir
+from tests.cli_helpers import one_line, run
 
 DOWNTOWN = str(scenes_dir() / "urban" / "downtown.glb")
 BLOCK = str(scenes_dir() / "urban" / "training_block.glb")
-
-
-def run(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line(err):
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
 
 
 def test_plan_on_downtown_writes_a_flyable_mission(tmp_path, capsys):
