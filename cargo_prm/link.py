@@ -263,6 +263,10 @@ class Link:
             elif kind == "EXTENDED_SYS_STATE":
                 state["landed"] = msg.landed_state == m.MAV_LANDED_STATE_ON_GROUND
                 state["landed_known"] = True
+                if not state["landed"]:
+                    state["airborne"] = True
+                elif state.get("failsafe") and state.get("airborne"):
+                    state["down_after_failsafe"] = True
             elif kind == "NAMED_VALUE_FLOAT" and msg.name.rstrip("\x00") == "SWING":
                 state["swing"] = msg.value
                 state["swing_max"] = max(state["swing_max"], msg.value)
@@ -276,7 +280,11 @@ class Link:
                 if not state.get("landed_known"):
                     state["landed"] = None
                 return state
-        raise LinkError(f"the mission did not finish within {timeout:g} s")
+            if state.get("down_after_failsafe") and not state["complete"]:
+                raise LinkError(f"the vehicle abandoned the mission ({state['failsafe']}) and "
+                                "has landed; check the link to the ground station")
+        said = f" (last message from the vehicle: {state['texts'][-1]})" if state["texts"] else ""
+        raise LinkError(f"the mission did not finish within {timeout:g} s{said}")
 
 
 def _differs(a: dict, b: dict) -> bool:

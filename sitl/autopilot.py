@@ -406,10 +406,18 @@ class Autopilot:
             v.landed = True
             self.statustext("Crash: collision with the scene", mav.MAV_SEVERITY_EMERGENCY)
 
+    def _gcs_silent(self) -> bool:
+        if time.monotonic() - self.last_gcs < self.config.gcs_timeout_s:
+            return False
+        # Judge by what has arrived, not by what this loop has read: a slow simulation step
+        # must not look like a lost ground station while its heartbeats wait in the socket.
+        self.handle_incoming()
+        return time.monotonic() - self.last_gcs >= self.config.gcs_timeout_s
+
     def _failsafe(self) -> None:
         v = self.vehicle
         if (not v.armed or v.landed or self.failsafe_active or self.last_gcs == 0.0
-                or time.monotonic() - self.last_gcs < self.config.gcs_timeout_s):
+                or not self._gcs_silent()):
             return
         self.failsafe_active = True
         action = "RTL" if self.config.failsafe == "rtl" else "LOITER"

@@ -59,9 +59,10 @@ class Vehicle:
         self._a_prev = np.zeros(3)
         self._a_hold = np.zeros(3)
         self._until_guidance = 0.0
-        from urban.dynamics_jit import pack
+        from urban.dynamics_jit import pack, warm_up
 
         self._packed = pack(self.params)
+        warm_up()  # compile before the link is up, not mid-flight
 
     # ----------------------------------------------------------------- state
     @property

@@ -109,13 +109,35 @@ def test_silent_ground_station_triggers_the_failsafe(vehicle):
     time.sleep(2.5)  # no heartbeats from us: the vehicle's GCS failsafe fires (1.5 s)
     assert ap.failsafe_active and ap.vehicle.mode == 6
     assert any("Failsafe" in t for t in ap.events)
-    texts = []  # and the client sees the vehicle say so
-    deadline = time.monotonic() + 3
-    while time.monotonic() < deadline and not any("Failsafe" in t for t in texts):
-        msg = link.recv("STATUSTEXT", 0.5)
-        if msg is not None:
-            texts.append(msg.text)
-    assert any("Failsafe" in t for t in texts)
+    # The client reads the vehicle's STATUSTEXT, follows the return home and stops with the
+    # reason instead of waiting for a mission that will not finish.
+    with pytest.raises(LinkError, match=r"abandoned the mission \(Failsafe: GCS lost, RTL\)"):
+        link.monitor(60.0)
+    assert ap.vehicle.landed and np.linalg.norm(ap.vehicle.position[:2]) < 1.5
+
+
+def test_a_stalled_simulation_step_is_not_a_lost_ground_station(vehicle):
+    """A simulation step that takes longer than the GCS time-out (a slow machine, a compile)
+    must not trip the failsafe while the ground station's heartbeats wait in the socket."""
+    ap, link = vehicle
+    link.upload_mission(mission_to_items(_mission()))
+    link.set_mode(4)
+    link.arm()
+    link.takeoff(10.0)
+    step, stalled = ap.vehicle.step, []
+
+    def slow_step(dt):
+        if not stalled:
+            stalled.append(True)
+            time.sleep(2 * ap.config.gcs_timeout_s)
+        return step(dt)
+
+    ap.vehicle.step = slow_step
+    deadline = time.monotonic() + 2 * ap.config.gcs_timeout_s + 1.0
+    while time.monotonic() < deadline:
+        link.recv("STATUSTEXT", 0.2)  # keeps sending our heartbeats
+    assert stalled and not ap.failsafe_active
+    assert not any("Failsafe" in t for t in ap.events)
 
 
 def test_clear_all_and_set_current(vehicle):

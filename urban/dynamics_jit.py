@@ -13,7 +13,7 @@ try:
 except ImportError:  # pragma: no cover - numba is a declared dependency
     njit = None
 
-from urban.dynamics import QuadLoadParams
+from urban.dynamics import QuadLoadParams, hover_state
 
 
 def _saturate(a, a_max, tilt_max, g):  # pragma: no cover - compiled
@@ -92,6 +92,12 @@ def pack(p: QuadLoadParams) -> np.ndarray:
     """The parameters as the compiled kernel takes them."""
     return np.array([p.m_quad, p.m_load, p.cable_length, p.g, p.tau, p.drag_quad, p.drag_load,
                      1.0 if p.coupled else 0.0, p.a_max, p.tilt_max])
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel now, so that a real-time loop such as
+    the simulated autopilot never stalls for seconds on its first flying step."""
+    step_one(hover_state(1)[0], np.zeros(3), pack(QuadLoadParams()), 1e-3)
 
 
 def step_one(state: np.ndarray, a_cmd: np.ndarray, packed: np.ndarray, dt: float,
