@@ -89,11 +89,9 @@ class Vehicle:
         x, v = self.position, self.velocity
         e = self.target - x
         if self.policy is not None and np.linalg.norm(e) < 15.0:
-            from urban.swingfree import POS_SCALE, RATE_SCALE, VEL_SCALE
+            from urban.swingfree import build_observation
 
-            q = self.state[0, CABLE]
-            rate = np.cross(self.state[0, OMEGA], q)
-            obs = np.concatenate([e / POS_SCALE, v / VEL_SCALE, q, rate / RATE_SCALE])[None]
+            obs = build_observation(self.state[:1], self.target[None])
             return np.clip(self.policy.act(obs.astype(np.float32))[0], -1, 1) * \
                 self.action_scale
         v_des = g.kp * e

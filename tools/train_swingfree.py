@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cargo_prm.atomic import write_text_atomic  # noqa: E402
-from urban.swingfree import SwingFreeSim, TaskConfig  # noqa: E402
+from urban.swingfree import OBS_DIM, SwingFreeSim, TaskConfig  # noqa: E402
 
 
 def evaluate(act, n_tasks: int = 200, seed: int = 12345, task: TaskConfig | None = None):
@@ -65,19 +65,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-every", type=int, default=25_000)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--lr", type=float, default=3e-4)
+    parser.add_argument("--gamma", type=float, default=0.99)
+    parser.add_argument("--hidden", default="256,256", help="hidden layer widths")
+    parser.add_argument("--utd", type=float, default=0.25,
+                        help="gradient steps per environment step")
+    parser.add_argument("--soft-bound-deg", type=float, default=7.0,
+                        help="training: swing past this costs w_excess (the bound is 10 deg)")
+    parser.add_argument("--w-excess", type=float, default=2.0)
     args = parser.parse_args(argv)
     out = args.out or Path(f"urban/policies/swingfree_{args.algo}")
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
-    hidden = [128, 128]
+    hidden = [int(h) for h in args.hidden.split(",")]
     from dataclasses import replace
 
     train_task = replace(TaskConfig(), terminate_on_success=False, terminate_on_violation=False,
-                         time_limit=15.0)
+                         time_limit=15.0, soft_bound=np.deg2rad(args.soft_bound_deg),
+                         w_excess=args.w_excess)
     env = SwingFreeVecEnv(args.envs, seed=args.seed, task=train_task)
-    common = dict(learning_rate=1e-3, buffer_size=300_000, batch_size=256, gamma=0.99,
-                  train_freq=1, gradient_steps=max(1, args.envs // 4), learning_starts=5_000,
+    common = dict(learning_rate=args.lr, buffer_size=1_000_000, batch_size=256,
+                  gamma=args.gamma, train_freq=1,
+                  gradient_steps=max(1, int(round(args.envs * args.utd))), learning_starts=5_000,
                   policy_kwargs=dict(net_arch=hidden), seed=args.seed, verbose=0, device="cpu")
     if args.algo == "sac":
         model = SAC("MlpPolicy", env, tau=0.01, **common)
@@ -109,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                        "train_success": float(np.mean(recent)) if recent else 0.0, **stats}
                 history.append(row)
                 print(json.dumps(row), flush=True)
-                score = stats["success"] - 0.01 * stats["violations"] - \
+                score = stats["success"] - 0.02 * stats["violations"] - \
                     0.001 * (stats["mean_time"] or 100)
                 if score > best["score"]:
                     best.update(score=score, state=actor.state_dict(), row=row)
@@ -121,11 +131,13 @@ def main(argv: list[str] | None = None) -> int:
         torch.save(best["state"], out.with_suffix(".pt"))
         command = "python tools/train_swingfree.py " + " ".join(
             argv if argv is not None else sys.argv[1:])
-        meta = {"obs_dim": 12, "act_dim": 3, "hidden": hidden, "activation": "relu",
+        meta = {"obs_dim": OBS_DIM, "act_dim": 3, "hidden": hidden, "activation": "relu",
                 "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
                 "steps": args.steps, "trained_steps": history[-1]["steps"], "finished": final,
                 "envs": args.envs, "command": command.strip(),
                 "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
+                "training_task": {"soft_bound_deg": args.soft_bound_deg,
+                                  "w_excess": args.w_excess, "time_limit_s": 15.0},
                 "selected": best["row"], "history": history,
                 "stable_baselines3": __import__("stable_baselines3").__version__,
                 "torch": torch.__version__}

@@ -65,7 +65,9 @@ class TorchPolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         with self._torch.no_grad():
-            x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
+            # A policy trained on a shorter observation reads its leading entries.
+            width = int(self.meta.get("obs_dim", np.shape(obs)[-1]))
+            x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32)[..., :width])
             return self.actor(x).numpy().astype(float)
 
     def reset(self, index=None) -> None:

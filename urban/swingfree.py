@@ -5,8 +5,11 @@ kernel of :mod:`urban.dynamics`); the gymnasium env ``cargo_prm/SwingFreeCargo-v
 ``VecEnv`` in :mod:`urban.swingfree_env` are thin wrappers over it, and so is the PRM-RL edge
 validator, so training and roadmap building simulate the same physics.
 
-Observation (12, scaled to about unit size): goal minus quadrotor position / 10 m, velocity /
-5 m/s, cable direction q, and cable rate dq/dt / 3 s^-1 (ENU). Action (3, in [-1, 1]):
+Observation (15, scaled to about unit size, ENU): goal minus quadrotor position / 10 m,
+velocity / 5 m/s, cable direction q, cable rate dq/dt / 3 s^-1, and the quadrotor's achieved
+acceleration a_f / 2 m/s^2 (what an IMU measures once gravity is removed; without it the
+first-order lag of the acceleration loop makes the state hidden from the policy). Policies
+trained on the first 12 entries only read those. Action (3, in [-1, 1]):
 commanded acceleration / ``action_scale`` (2 m/s^2: swing-free flight never needs more, and a
 smaller range keeps exploration from slinging the load). Control period 0.05 s (10 physics
 steps of 5 ms).
@@ -40,9 +43,19 @@ from urban.dynamics import (
     swing_angle,
 )
 
-OBS_DIM = 12
+OBS_DIM = 15
 ACT_DIM = 3
-POS_SCALE, VEL_SCALE, RATE_SCALE = 10.0, 5.0, 3.0
+POS_SCALE, VEL_SCALE, RATE_SCALE, ACC_SCALE = 10.0, 5.0, 3.0, 2.0
+
+
+def build_observation(state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(B, 15) dynamics states and (B, 3) goals (ENU, m) -> (B, OBS_DIM) noise-free
+    observations, scaled as the module docstring states."""
+    state = np.atleast_2d(state)
+    rate = np.cross(state[:, OMEGA], state[:, CABLE])
+    return np.concatenate([(goal - state[:, POS]) / POS_SCALE, state[:, VEL] / VEL_SCALE,
+                           state[:, CABLE], rate / RATE_SCALE, state[:, ACC] / ACC_SCALE],
+                          axis=1)
 
 
 @dataclass(frozen=True)
@@ -65,6 +78,7 @@ class TaskConfig:
     vel_noise: float = 0.05  # m/s
     cable_noise: float = 0.01  # per component of q
     rate_noise: float = 0.05  # 1/s
+    acc_noise: float = 0.05  # m/s^2
     act_noise: float = 0.05  # multiplicative
     act_bias: float = 0.1  # m/s^2, additive per axis
     wind_max: float = 1.5  # m/s, steady wind speed drawn per episode
@@ -80,6 +94,7 @@ class TaskConfig:
     w_goal: float = 1.0  # per step inside the success conditions
     penalty: float = 10.0  # on a violation (which ends the episode)
     w_excess: float = 0.5  # per step, per bound of swing beyond the bound (training)
+    soft_bound: float | None = None  # training: the excess cost starts here (a safety margin)
     terminate_on_success: bool = True
     terminate_on_violation: bool = True
 
@@ -136,15 +151,12 @@ class SwingFreeSim:
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
-        s = self.state
-        rel = self.goal - s[:, POS]
-        rate = np.cross(s[:, OMEGA], s[:, CABLE])
-        obs = np.concatenate([rel / POS_SCALE, s[:, VEL] / VEL_SCALE, s[:, CABLE],
-                              rate / RATE_SCALE], axis=1)
+        obs = build_observation(self.state, self.goal)
         if self.task.noisy:
             c = self.task
             sigma = np.r_[[c.pos_noise / POS_SCALE] * 3, [c.vel_noise / VEL_SCALE] * 3,
-                          [c.cable_noise] * 3, [c.rate_noise / RATE_SCALE] * 3]
+                          [c.cable_noise] * 3, [c.rate_noise / RATE_SCALE] * 3,
+                          [c.acc_noise / ACC_SCALE] * 3]
             obs = obs + self.rng.normal(size=obs.shape) * sigma
         return obs.astype(np.float32)
 
@@ -191,7 +203,8 @@ class SwingFreeSim:
         if c.terminate_on_violation:
             reward = reward - c.penalty * violation
         else:  # training: keep flying, pay for every bit of swing past the bound
-            excess = np.maximum(swing - c.swing_bound, 0.0) / c.swing_bound
+            soft = c.swing_bound if c.soft_bound is None else c.soft_bound
+            excess = np.maximum(swing - soft, 0.0) / c.swing_bound
             reward = reward - c.w_excess * (excess + (excess > 0))
             violation = slack
         self.prev_dist = dist

@@ -11,7 +11,7 @@ from cargo_prm import InputError
 from urban.controllers import PDController
 from urban.dynamics import QuadLoadParams
 from urban.evaluation import fly
-from urban.swingfree import SwingFreeSim, TaskConfig
+from urban.swingfree import OBS_DIM, SwingFreeSim, TaskConfig
 from urban.swingfree_env import ENV_ID, SwingFreeCargoEnv, SwingFreeVecEnv
 
 QUIET = replace(TaskConfig(), noisy=False)
@@ -21,7 +21,8 @@ def test_env_is_registered_and_passes_the_checker():
     env = gym.make(ENV_ID)
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=3, options={"goal": [4.0, 0.0, 0.0]})
-    assert obs.shape == (12,) and np.allclose(obs[:3], [0.4, 0.0, 0.0], atol=0.01)
+    assert obs.shape == (OBS_DIM,) and np.allclose(obs[:3], [0.4, 0.0, 0.0], atol=0.01)
+    assert np.allclose(obs[12:15], 0.0, atol=0.1)  # at rest: no achieved acceleration
     assert isinstance(env.unwrapped, SwingFreeCargoEnv)
 
 
@@ -37,7 +38,7 @@ def test_vecenv_resets_finished_flights_and_keeps_terminal_obs():
             assert infos[i]["violation"] or infos[i]["is_success"] or \
                 infos[i]["TimeLimit.truncated"]
             seen += 1
-    assert seen > 0 and obs.shape == (8, 12) and reward.dtype == np.float32
+    assert seen > 0 and obs.shape == (8, OBS_DIM) and reward.dtype == np.float32
 
 
 def test_batched_simulator_equals_one_at_a_time():
@@ -80,9 +81,10 @@ def test_policy_export_round_trip_without_pickle(tmp_path):
                 learning_starts=0, device="cpu")
     actor = export_sb3_actor(model, [32, 32])
     torch.save(actor.state_dict(), tmp_path / "p.pt")
-    (tmp_path / "p.json").write_text('{"obs_dim": 12, "act_dim": 3, "hidden": [32, 32]}')
+    (tmp_path / "p.json").write_text(f'{{"obs_dim": {OBS_DIM}, "act_dim": 3, '
+                                     '"hidden": [32, 32]}')
     policy = TorchPolicy.load(tmp_path / "p")
-    obs = np.random.default_rng(0).normal(size=(16, 12)).astype(np.float32)
+    obs = np.random.default_rng(0).normal(size=(16, OBS_DIM)).astype(np.float32)
     expected, _ = model.predict(obs, deterministic=True)
     assert np.allclose(policy.act(obs), expected, atol=1e-5)
     (tmp_path / "p.pt").write_bytes(b"not a torch file")
@@ -90,6 +92,21 @@ def test_policy_export_round_trip_without_pickle(tmp_path):
         TorchPolicy.load(tmp_path / "p")
     with pytest.raises(InputError):
         TorchPolicy.load(tmp_path / "missing")
+
+
+def test_observation_carries_the_achieved_acceleration_and_old_policies_read_their_part():
+    from urban.dynamics import ACC
+    from urban.policy import TorchPolicy, build_actor
+
+    sim = SwingFreeSim(2, task=QUIET)
+    sim.reset(np.zeros((2, 3)), np.array([[5.0, 0, 0], [0, 5.0, 0]]), np.random.default_rng(0))
+    for _ in range(20):
+        obs, *_ = sim.step(np.array([[1.0, 0, 0], [0, -0.5, 0]]))
+    assert np.allclose(obs[:, 12:15] * 2.0, sim.state[:, ACC], atol=1e-5)
+    assert obs[0, 12] * 2.0 > 1.9 and obs[1, 13] * 2.0 < -0.9  # lag settled towards 2, -1
+    actor = build_actor(12, 3, [8])
+    short = TorchPolicy(actor, {"obs_dim": 12})
+    assert np.allclose(short.act(obs), TorchPolicy(actor, {}).act(obs[:, :12]))
 
 
 def test_load_model_against_udaan_when_installed():
