@@ -73,6 +73,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--soft-bound-deg", type=float, default=7.0,
                         help="training: swing past this costs w_excess (the bound is 10 deg)")
     parser.add_argument("--w-excess", type=float, default=2.0)
+    parser.add_argument("--demos", type=int, default=0,
+                        help="CasADi-tracker demonstration flights (0: learn from scratch)")
+    parser.add_argument("--demo-noise", type=float, default=0.1,
+                        help="executed-action noise of the demonstrations (action units)")
+    parser.add_argument("--bc-epochs", type=int, default=30)
+    parser.add_argument("--dagger", type=int, default=0,
+                        help="DAgger rounds after cloning: the policy flies, the tracker labels")
+    parser.add_argument("--freeze-actor", type=int, default=30_000,
+                        help="with demos: environment steps the critic learns alone")
     args = parser.parse_args(argv)
     out = args.out or Path(f"urban/policies/swingfree_{args.algo}")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -87,13 +96,54 @@ def main(argv: list[str] | None = None) -> int:
     env = SwingFreeVecEnv(args.envs, seed=args.seed, task=train_task)
     common = dict(learning_rate=args.lr, buffer_size=1_000_000, batch_size=256,
                   gamma=args.gamma, train_freq=1,
-                  gradient_steps=max(1, int(round(args.envs * args.utd))), learning_starts=5_000,
+                  gradient_steps=max(1, int(round(args.envs * args.utd))),
+                  learning_starts=0 if args.demos else 5_000,
                   policy_kwargs=dict(net_arch=hidden), seed=args.seed, verbose=0, device="cpu")
+    freeze_until = args.freeze_actor if args.demos else 0
+
+    def frozen_actor(base):
+        class Frozen(base):
+            """Keeps the actor's learning rate at zero for the first ``freeze_until`` steps,
+            so that a critic that starts from nothing cannot undo the cloned policy."""
+
+            def _update_learning_rate(self, optimizers) -> None:
+                super()._update_learning_rate(optimizers)
+                if self.num_timesteps < freeze_until:
+                    for group in self.actor.optimizer.param_groups:
+                        group["lr"] = 0.0
+        return Frozen
+
     if args.algo == "sac":
-        model = SAC("MlpPolicy", env, tau=0.01, **common)
+        extra = {"ent_coef": "auto_0.01"} if args.demos else {}
+        model = frozen_actor(SAC)("MlpPolicy", env, tau=0.01, **extra, **common)
     else:
-        noise = NormalActionNoise(np.zeros(3), 0.2 * np.ones(3))
-        model = TD3("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
+        noise = NormalActionNoise(np.zeros(3), (0.1 if args.demos else 0.2) * np.ones(3))
+        model = frozen_actor(TD3)("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
+    demo_info = None
+    if args.demos:
+        from urban.demonstrations import collect_demonstrations
+
+        t0 = time.time()
+        demos = [collect_demonstrations(args.demos, train_task, seed=args.seed + 1000,
+                                        action_noise=args.demo_noise)]
+        bc_loss = clone(model, demos, args.algo, args.bc_epochs, seed=args.seed)
+        rounds = []
+        for r in range(args.dagger):
+            student = TorchPolicy(export_sb3_actor(model, hidden), {}).act
+            flown = collect_demonstrations(args.demos, train_task, seed=args.seed + 1001 + r,
+                                           action_noise=args.demo_noise, student=student)
+            demos.append(flown)
+            bc_loss = clone(model, demos, args.algo, max(args.bc_epochs // 3, 1),
+                            seed=args.seed + r + 1)
+            rounds.append({"student_success": flown.success_rate, "loss": bc_loss})
+            print(json.dumps({"dagger_round": r + 1, **rounds[-1]}), flush=True)
+        seed_replay_buffer(model, demos)
+        demo_info = {"flights": args.demos, "transitions": sum(d.transitions for d in demos),
+                     "expert_success": demos[0].success_rate, "action_noise": args.demo_noise,
+                     "bc_epochs": args.bc_epochs, "bc_final_loss": bc_loss,
+                     "dagger_rounds": rounds,
+                     "freeze_actor_steps": freeze_until, "minutes": (time.time() - t0) / 60}
+        print(json.dumps({"demonstrations": demo_info}), flush=True)
 
     history: list[dict] = []
     best = {"score": -np.inf}
@@ -105,26 +155,33 @@ def main(argv: list[str] | None = None) -> int:
             self.next_eval = args.eval_every
             self.successes: list[float] = []
 
+        def _on_training_start(self) -> None:
+            if args.demos:
+                self.evaluate_now()  # the cloned policy, before any RL update
+
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
                 if "is_success" in info:
                     self.successes.append(float(info["is_success"]))
             if self.num_timesteps >= self.next_eval:
                 self.next_eval += args.eval_every
-                actor = export_sb3_actor(self.model, hidden)
-                policy = TorchPolicy(actor, {})
-                stats = evaluate(policy.act)
-                recent = self.successes[-500:]
-                row = {"steps": self.num_timesteps, "minutes": (time.time() - t_start) / 60,
-                       "train_success": float(np.mean(recent)) if recent else 0.0, **stats}
-                history.append(row)
-                print(json.dumps(row), flush=True)
-                score = stats["success"] - 0.02 * stats["violations"] - \
-                    0.001 * (stats["mean_time"] or 100)
-                if score > best["score"]:
-                    best.update(score=score, state=actor.state_dict(), row=row)
-                self.save(final=False)  # keep what we have if the run is stopped
+                self.evaluate_now()
             return True
+
+        def evaluate_now(self) -> None:
+            actor = export_sb3_actor(self.model, hidden)
+            policy = TorchPolicy(actor, {})
+            stats = evaluate(policy.act)
+            recent = self.successes[-500:]
+            row = {"steps": self.num_timesteps, "minutes": (time.time() - t_start) / 60,
+                   "train_success": float(np.mean(recent)) if recent else 0.0, **stats}
+            history.append(row)
+            print(json.dumps(row), flush=True)
+            score = stats["success"] - 0.02 * stats["violations"] - \
+                0.001 * (stats["mean_time"] or 100)
+            if score > best["score"]:
+                best.update(score=score, state=actor.state_dict(), row=row)
+            self.save(final=False)  # keep what we have if the run is stopped
 
     def save(final: bool) -> None:
         """Write the best policy so far, its card data and the learning curve."""
@@ -138,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                 "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
                 "training_task": {"soft_bound_deg": args.soft_bound_deg,
                                   "w_excess": args.w_excess, "time_limit_s": 15.0},
+                "demonstrations": demo_info,
                 "selected": best["row"], "history": history,
                 "stable_baselines3": __import__("stable_baselines3").__version__,
                 "torch": torch.__version__}
@@ -154,6 +212,58 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out.with_suffix('.pt')} (best at {best['row']['steps']} steps: "
           f"{best['row']['success']:.1%} success)")
     return 0
+
+
+def _joined(demos) -> dict[str, np.ndarray]:
+    parts = [d.flat() for d in demos]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def clone(model, demos, algo: str, epochs: int, seed: int, batch: int = 256,
+          lr: float = 1e-3) -> float:
+    """Behaviour cloning of the expert's labels (all ``demos`` sets) into the SB3 actor (SAC:
+    likelihood of the squashed Gaussian; TD3: squared error). Returns the last epoch's mean
+    loss."""
+    import torch
+
+    data = _joined(demos)
+    obs = torch.as_tensor(data["obs"], dtype=torch.float32)
+    label = torch.as_tensor(np.clip(data["label"], -0.97, 0.97), dtype=torch.float32)
+    actor = model.actor
+    optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
+    generator = torch.Generator().manual_seed(seed)
+    n, last = len(obs), float("nan")
+    for _ in range(epochs):
+        order = torch.randperm(n, generator=generator)
+        losses = []
+        for start in range(0, n, batch):
+            idx = order[start:start + batch]
+            if algo == "sac":
+                mean, log_std, kwargs = actor.get_action_dist_params(obs[idx])
+                dist = actor.action_dist.proba_distribution(mean, log_std, **kwargs)
+                loss = -dist.log_prob(label[idx]).mean()
+            else:
+                loss = ((actor(obs[idx]) - label[idx]) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(float(loss.detach()))
+        last = float(np.mean(losses))
+    if algo == "td3":
+        model.actor_target.load_state_dict(actor.state_dict())
+    return last
+
+
+def seed_replay_buffer(model, demos) -> None:
+    """The flown (executed) transitions of all ``demos`` sets into the replay buffer."""
+    data = _joined(demos)
+    n, envs = len(data["obs"]), model.n_envs
+    for k in range(0, (n // envs) * envs, envs):
+        part = slice(k, k + envs)
+        done = data["terminal"][part] | data["truncated"][part]
+        infos = [{"TimeLimit.truncated": bool(t)} for t in data["truncated"][part]]
+        model.replay_buffer.add(data["obs"][part], data["next_obs"][part],
+                                data["executed"][part], data["reward"][part], done, infos)
 
 
 def _plot_curve(history: list[dict], target: Path, algo: str) -> None:

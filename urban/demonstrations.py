@@ -1,0 +1,92 @@
+"""Demonstrations of the swing-free task by the CasADi trajectory tracker, for starting the RL
+policy from behaviour cloning and seeding its replay buffer (as in DDPGfD / SACfD).
+
+The executed action is the expert's plus Gaussian noise while the recorded label is the
+expert's clean action (DART, Laskey et al. 2017): the demonstrations then cover the states a
+slightly imperfect student reaches, and show how the expert recovers from them. Given a
+``student`` (DAgger, Ross et al. 2011) the student's actions are flown instead and the expert
+labels the states the student itself visits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from urban.swingfree import SwingFreeSim, TaskConfig
+
+
+@dataclass
+class Demonstrations:
+    """Transitions of ``tasks`` flights, time-major: arrays of shape (T, tasks, ...).
+
+    ``obs``/``next_obs`` observations, ``executed`` the actions flown (expert + noise, in
+    [-1, 1]), ``label`` the expert's actions, ``reward`` the task reward of the executed step,
+    ``terminal`` where the flight ended for good (slack cable), ``truncated`` where it was cut
+    by the time limit, ``live`` the transitions that belong to a flight (False after it
+    ended)."""
+
+    obs: np.ndarray
+    next_obs: np.ndarray
+    executed: np.ndarray
+    label: np.ndarray
+    reward: np.ndarray
+    terminal: np.ndarray
+    truncated: np.ndarray
+    live: np.ndarray
+    success_rate: float
+
+    @property
+    def transitions(self) -> int:
+        return int(self.live.sum())
+
+    def flat(self) -> dict[str, np.ndarray]:
+        """The live transitions as flat arrays (n, ...)."""
+        keep = self.live
+        return {k: getattr(self, k)[keep] for k in ("obs", "next_obs", "executed", "label",
+                                                      "reward", "terminal", "truncated")}
+
+
+def collect_demonstrations(tasks: int, task: TaskConfig, seed: int,
+                           action_noise: float = 0.1, student=None) -> Demonstrations:
+    """Fly ``tasks`` random flights (one episode each, the whole ``task.time_limit``) with the
+    CasADi tracker, or with ``student`` (``act(obs) -> actions``) labelled by the tracker;
+    ``action_noise`` is the standard deviation of the executed-action noise in action units
+    (1 = ``task.action_scale``)."""
+    from urban.trajopt import TrajectoryTracker
+
+    sim = SwingFreeSim(tasks, task=task)
+    rng = np.random.default_rng(seed)
+    goals = sim.random_goals(tasks, rng)
+    obs = sim.reset(np.zeros((tasks, 3)), goals, rng)
+    expert = TrajectoryTracker(tasks, task=task)
+    expert.reset(np.arange(tasks), goals)
+    steps = int(round(task.time_limit / task.control_dt))
+    rows: dict[str, list] = {k: [] for k in ("obs", "next_obs", "executed", "label", "reward",
+                                             "terminal", "truncated")}
+    alive = np.ones(tasks, dtype=bool)
+    reached = np.zeros(tasks, dtype=bool)
+    for _ in range(steps):
+        label = expert.act(obs)
+        flown = label if student is None else np.asarray(student(obs), dtype=float)
+        executed = np.clip(flown + rng.normal(0.0, action_noise, label.shape), -1.0, 1.0)
+        nxt, reward, success, violation, truncated = sim.step(executed)
+        reached |= success & alive
+        for key, value in (("obs", obs), ("next_obs", nxt), ("executed", executed),
+                           ("label", label), ("reward", reward),
+                           ("terminal", violation & alive), ("truncated", truncated & alive)):
+            rows[key].append(np.asarray(value).copy())
+        alive &= ~(violation | truncated)
+        obs = nxt
+        if not alive.any():
+            break
+    arrays = {k: np.stack(v) for k, v in rows.items()}
+    # transitions after a flight ended are not part of it
+    live = np.ones(arrays["terminal"].shape, dtype=bool)
+    ended = np.cumsum(arrays["terminal"] | arrays["truncated"], axis=0)
+    live[1:] = ended[:-1] == 0
+    for key in ("terminal", "truncated"):
+        arrays[key] &= live
+    arrays["reward"] = np.where(live, arrays["reward"], 0.0).astype(np.float32)
+    return Demonstrations(**arrays, live=live, success_rate=float(reached.mean()))
