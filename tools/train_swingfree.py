@@ -1,8 +1,15 @@
 #!/usr/bin/env python3
 """Train the swing-free RL policy with stable-baselines3 and export it as a plain torch actor.
 
-    python tools/train_swingfree.py [--algo sac|td3] [--steps 400000] [--seed 1]
-                                    [--out urban/policies/swingfree_sac]
+    python tools/train_swingfree.py [--algo td3bc|td3|sac] [--steps 200000] [--seed 2]
+                                    [--demos 256] [--dagger 4] [--expert-margin 0.4]
+                                    [--out urban/policies/swingfree_td3bc]
+
+With no options it reproduces the shipped policy: 256 demonstration flights of the CasADi
+tracker (planning within 0.4 of the swing bound, DART action noise), behaviour cloning into the
+TD3 actor, 4 DAgger rounds (the policy flies, the tracker labels), the flown transitions into
+the replay buffer, then TD3+BC on the live environments (actor frozen for the first 30,000
+steps while the critic learns). ``--demos 0 --algo sac`` learns from scratch.
 
 Trains on the batched ``SwingFreeVecEnv`` (sensor and actuation noise, steady wind), evaluates
 the deterministic policy on 200 fixed tasks every ``--eval-every`` steps, keeps the best, and
@@ -58,9 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     from urban.swingfree_env import SwingFreeVecEnv
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", choices=("sac", "td3"), default="sac")
-    parser.add_argument("--steps", type=int, default=300_000)
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--algo", choices=("sac", "td3", "td3bc"), default="td3bc",
+                        help="td3bc: TD3 with a cloning term (needs --demos)")
+    parser.add_argument("--bc-alpha", type=float, default=0.5,
+                        help="td3bc: weight of the critic against the cloning term")
+    parser.add_argument("--steps", type=int, default=200_000)
+    parser.add_argument("--seed", type=int, default=2)
     parser.add_argument("--envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=25_000)
     parser.add_argument("--threads", type=int, default=1)
@@ -73,12 +83,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--soft-bound-deg", type=float, default=7.0,
                         help="training: swing past this costs w_excess (the bound is 10 deg)")
     parser.add_argument("--w-excess", type=float, default=2.0)
-    parser.add_argument("--demos", type=int, default=0,
+    parser.add_argument("--demos", type=int, default=256,
                         help="CasADi-tracker demonstration flights (0: learn from scratch)")
     parser.add_argument("--demo-noise", type=float, default=0.1,
                         help="executed-action noise of the demonstrations (action units)")
     parser.add_argument("--bc-epochs", type=int, default=30)
-    parser.add_argument("--dagger", type=int, default=0,
+    parser.add_argument("--expert-margin", type=float, default=0.4,
+                        help="the tracker plans within this fraction of the swing bound")
+    parser.add_argument("--actor-lr-scale", type=float, default=1.0,
+                        help="with demos: the actor learns at this fraction of --lr")
+    parser.add_argument("--dagger", type=int, default=4,
                         help="DAgger rounds after cloning: the policy flies, the tracker labels")
     parser.add_argument("--freeze-actor", type=int, default=30_000,
                         help="with demos: environment steps the critic learns alone")
@@ -100,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
                   learning_starts=0 if args.demos else 5_000,
                   policy_kwargs=dict(net_arch=hidden), seed=args.seed, verbose=0, device="cpu")
     freeze_until = args.freeze_actor if args.demos else 0
+    actor_scale = args.actor_lr_scale if args.demos else 1.0
 
     def frozen_actor(base):
         class Frozen(base):
@@ -108,39 +123,54 @@ def main(argv: list[str] | None = None) -> int:
 
             def _update_learning_rate(self, optimizers) -> None:
                 super()._update_learning_rate(optimizers)
-                if self.num_timesteps < freeze_until:
-                    for group in self.actor.optimizer.param_groups:
-                        group["lr"] = 0.0
+                scale = 0.0 if self.num_timesteps < freeze_until else actor_scale
+                for group in self.actor.optimizer.param_groups:
+                    group["lr"] *= scale
         return Frozen
 
     if args.algo == "sac":
         extra = {"ent_coef": "auto_0.01"} if args.demos else {}
         model = frozen_actor(SAC)("MlpPolicy", env, tau=0.01, **extra, **common)
     else:
+        if args.algo == "td3bc" and not args.demos:
+            parser.error("--algo td3bc learns from demonstrations: give --demos N")
         noise = NormalActionNoise(np.zeros(3), (0.1 if args.demos else 0.2) * np.ones(3))
-        model = frozen_actor(TD3)("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
+        if args.algo == "td3bc":
+            from urban.td3bc import TD3BC
+
+            model = frozen_actor(TD3BC)("MlpPolicy", env, action_noise=noise, tau=0.01,
+                                        bc_alpha=args.bc_alpha, **common)
+        else:
+            model = frozen_actor(TD3)("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
     demo_info = None
     if args.demos:
         from urban.demonstrations import collect_demonstrations
 
         t0 = time.time()
         demos = [collect_demonstrations(args.demos, train_task, seed=args.seed + 1000,
-                                        action_noise=args.demo_noise)]
+                                        action_noise=args.demo_noise,
+                                        swing_margin=args.expert_margin)]
         bc_loss = clone(model, demos, args.algo, args.bc_epochs, seed=args.seed)
         rounds = []
         for r in range(args.dagger):
             student = TorchPolicy(export_sb3_actor(model, hidden), {}).act
             flown = collect_demonstrations(args.demos, train_task, seed=args.seed + 1001 + r,
-                                           action_noise=args.demo_noise, student=student)
+                                           action_noise=args.demo_noise, student=student,
+                                           swing_margin=args.expert_margin)
             demos.append(flown)
             bc_loss = clone(model, demos, args.algo, max(args.bc_epochs // 3, 1),
                             seed=args.seed + r + 1)
             rounds.append({"student_success": flown.success_rate, "loss": bc_loss})
             print(json.dumps({"dagger_round": r + 1, **rounds[-1]}), flush=True)
         seed_replay_buffer(model, demos)
+        if args.algo == "td3bc":
+            joined = _joined(demos)
+            model.set_demonstrations(joined["obs"], joined["label"], seed=args.seed)
         demo_info = {"flights": args.demos, "transitions": sum(d.transitions for d in demos),
                      "expert_success": demos[0].success_rate, "action_noise": args.demo_noise,
                      "bc_epochs": args.bc_epochs, "bc_final_loss": bc_loss,
+                     "expert_margin": args.expert_margin, "actor_lr_scale": actor_scale,
+                     "bc_alpha": args.bc_alpha if args.algo == "td3bc" else None,
                      "dagger_rounds": rounds,
                      "freeze_actor_steps": freeze_until, "minutes": (time.time() - t0) / 60}
         print(json.dumps({"demonstrations": demo_info}), flush=True)
@@ -249,7 +279,7 @@ def clone(model, demos, algo: str, epochs: int, seed: int, batch: int = 256,
             optimizer.step()
             losses.append(float(loss.detach()))
         last = float(np.mean(losses))
-    if algo == "td3":
+    if algo != "sac":
         model.actor_target.load_state_dict(actor.state_dict())
     return last
 

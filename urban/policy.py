@@ -15,7 +15,7 @@ import numpy as np
 from cargo_prm.errors import InputError
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
-DEFAULT_POLICY = POLICY_DIR / "swingfree_sac"
+DEFAULT_POLICY = POLICY_DIR / "swingfree_td3bc"
 
 
 def build_actor(obs_dim: int, act_dim: int, hidden: list[int]):

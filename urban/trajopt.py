@@ -163,12 +163,13 @@ class TrajectoryTracker:
 
     def __init__(self, batch: int, params: QuadLoadParams | None = None,
                  task: TaskConfig | None = None, kp: float = 1.0, kd: float = 1.6,
-                 k_swing: float = 0.8, k_rate: float = 0.15):
+                 k_swing: float = 0.8, k_rate: float = 0.15, swing_margin: float = 0.6):
         self.params = params or QuadLoadParams()
         self.task = task or TaskConfig()
         # plan within the commands the task lets a controller give
         planning = replace(self.params, a_max=min(self.params.a_max, self.task.action_scale))
-        self.optimizer = SwingFreeOptimizer(planning, self.task.swing_bound)
+        self.optimizer = SwingFreeOptimizer(planning, self.task.swing_bound,
+                                            swing_margin=swing_margin)
         self.kp, self.kd = kp, kd
         self.k_swing, self.k_rate = k_swing, k_rate
         self.trajectories: list[Trajectory | None] = [None] * batch

@@ -135,3 +135,30 @@ def test_load_model_against_udaan_when_installed():
                                                                                np.cross(om, q)))
     assert np.allclose(ref.state.payload_velocity / 1e-7, load_acc, rtol=1e-4, atol=1e-4)
     assert np.allclose((ref.state.cable_ang_velocity - om) / 1e-7, d[0, 9:12], atol=1e-4)
+
+
+def test_shipped_policy_flies_noisy_tasks_swing_free():
+    """The policy in urban/policies/ (the default of ``--controller rl``) on 50 seeded tasks
+    with noise and wind: every flight arrives, none passes the bound, arrival is calm."""
+    from urban.policy import TorchPolicy
+
+    task = TaskConfig()
+    offsets = SwingFreeSim(1, task=task).random_goals(50, np.random.default_rng(2024))
+    result = fly(TorchPolicy.load(), offsets, 2025, task, QuadLoadParams())
+    assert result.success.all() and not result.violation.any()
+    assert np.degrees(result.max_swing.max()) < 10.0
+    assert np.degrees(np.nanmean(result.residual_swing)) < 2.0
+
+
+def test_sitl_vehicle_flies_to_a_target_with_the_policy():
+    from sitl.vehicle import Vehicle
+    from urban.policy import TorchPolicy
+
+    vehicle = Vehicle(policy=TorchPolicy.load())
+    vehicle.armed, vehicle.landed = True, False
+    vehicle.state[0, 2] = 10.0
+    vehicle.target = np.array([8.0, -5.0, 10.0])
+    for _ in range(int(20.0 / 0.02)):
+        vehicle.step(0.02)
+    assert np.linalg.norm(vehicle.position - vehicle.target) < 0.5
+    assert vehicle.swing_violations == 0 and vehicle.max_swing < np.deg2rad(10.0)

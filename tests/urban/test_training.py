@@ -1,0 +1,34 @@
+"""tools/train_swingfree.py end to end at toy size: demonstrations, cloning, DAgger, replay
+seeding, SB3 updates, evaluation and the written policy files (which the loader accepts)."""
+
+import json
+import runpy
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from urban.policy import TorchPolicy
+from urban.swingfree import OBS_DIM
+
+SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "train_swingfree.py"
+
+
+def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeypatch):
+    out = tmp_path / "toy"
+    argv = ["--algo", "td3bc", "--steps", "400", "--eval-every", "200", "--envs", "4",
+            "--demos", "8", "--dagger", "1", "--bc-epochs", "2", "--freeze-actor", "200",
+            "--hidden", "16,16", "--out", str(out)]
+    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
+    train = runpy.run_path(str(SCRIPT))["main"]
+    assert train(argv) == 0
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["obs_dim"] == OBS_DIM and meta["hidden"] == [16, 16]
+    assert meta["demonstrations"]["flights"] == 8 and len(meta["demonstrations"]
+                                                             ["dagger_rounds"]) == 1
+    assert [row["steps"] for row in meta["history"]][0] == 0  # the cloned policy is evaluated
+    assert meta["command"].startswith("python tools/train_swingfree.py --algo td3bc")
+    assert Path(str(out) + "_curve.png").read_bytes()[:4] == b"\x89PNG"
+    policy = TorchPolicy.load(out)
+    actions = policy.act(np.zeros((5, OBS_DIM), dtype=np.float32))
+    assert actions.shape == (5, 3) and np.all(np.abs(actions) <= 1.0)
