@@ -73,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=2)
     parser.add_argument("--envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=25_000)
+    parser.add_argument("--eval-tasks", type=int, default=200,
+                        help="selection tasks per evaluation (seed 12345, not the benchmark's)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--lr", type=float, default=3e-4)
@@ -201,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         def evaluate_now(self) -> None:
             actor = export_sb3_actor(self.model, hidden)
             policy = TorchPolicy(actor, {})
-            stats = evaluate(policy.act)
+            stats = evaluate(policy.act, n_tasks=args.eval_tasks)
             recent = self.successes[-500:]
             row = {"steps": self.num_timesteps, "minutes": (time.time() - t_start) / 60,
                    "train_success": float(np.mean(recent)) if recent else 0.0, **stats}
@@ -234,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
             writer = csv.DictWriter(handle, fieldnames=list(history[0]))
             writer.writeheader()
             writer.writerows(history)
-        _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper())
+        _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper(), args.eval_tasks)
 
     Evaluate.save = staticmethod(save)
     model.learn(total_timesteps=args.steps, callback=Evaluate())
@@ -296,13 +298,13 @@ def seed_replay_buffer(model, demos) -> None:
                                 data["executed"][part], data["reward"][part], done, infos)
 
 
-def _plot_curve(history: list[dict], target: Path, algo: str) -> None:
+def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> None:
     from cargo_prm.plotting import pyplot, save_png
 
     plt = pyplot()
     steps = [h["steps"] for h in history]
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
-    ax.plot(steps, [h["success"] for h in history], "-o", label="eval success (200 tasks)")
+    ax.plot(steps, [h["success"] for h in history], "-o", label=f"eval success ({tasks} tasks)")
     ax.plot(steps, [h["train_success"] for h in history], "-", label="training episodes")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate")
