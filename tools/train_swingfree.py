@@ -92,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bc-epochs", type=int, default=30)
     parser.add_argument("--expert-margin", type=float, default=0.4,
                         help="the tracker plans within this fraction of the swing bound")
+    parser.add_argument("--expert-descent-acc", type=float, default=None,
+                        help="m/s^2: the tracker's plans accelerate downwards at most this much")
     parser.add_argument("--actor-lr-scale", type=float, default=1.0,
                         help="with demos: the actor learns at this fraction of --lr")
     parser.add_argument("--dagger", type=int, default=4,
@@ -151,14 +153,16 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.time()
         demos = [collect_demonstrations(args.demos, train_task, seed=args.seed + 1000,
                                         action_noise=args.demo_noise,
-                                        swing_margin=args.expert_margin)]
+                                        swing_margin=args.expert_margin,
+                                        descent_acc_max=args.expert_descent_acc)]
         bc_loss = clone(model, demos, args.algo, args.bc_epochs, seed=args.seed)
         rounds = []
         for r in range(args.dagger):
             student = TorchPolicy(export_sb3_actor(model, hidden), {}).act
             flown = collect_demonstrations(args.demos, train_task, seed=args.seed + 1001 + r,
                                            action_noise=args.demo_noise, student=student,
-                                           swing_margin=args.expert_margin)
+                                           swing_margin=args.expert_margin,
+                                           descent_acc_max=args.expert_descent_acc)
             demos.append(flown)
             bc_loss = clone(model, demos, args.algo, max(args.bc_epochs // 3, 1),
                             seed=args.seed + r + 1)
@@ -172,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
                      "expert_success": demos[0].success_rate, "action_noise": args.demo_noise,
                      "bc_epochs": args.bc_epochs, "bc_final_loss": bc_loss,
                      "expert_margin": args.expert_margin, "actor_lr_scale": actor_scale,
+                     "expert_descent_acc": args.expert_descent_acc,
                      "bc_alpha": args.bc_alpha if args.algo == "td3bc" else None,
                      "dagger_rounds": rounds,
                      "freeze_actor_steps": freeze_until, "minutes": (time.time() - t0) / 60}

@@ -50,19 +50,21 @@ class Demonstrations:
 
 def collect_demonstrations(tasks: int, task: TaskConfig, seed: int,
                            action_noise: float = 0.1, student=None,
-                           swing_margin: float = 0.6) -> Demonstrations:
+                           swing_margin: float = 0.6,
+                           descent_acc_max: float | None = None) -> Demonstrations:
     """Fly ``tasks`` random flights (one episode each, the whole ``task.time_limit``) with the
     CasADi tracker, or with ``student`` (``act(obs) -> actions``) labelled by the tracker;
     ``action_noise`` is the standard deviation of the executed-action noise in action units
     (1 = ``task.action_scale``); the tracker plans within ``swing_margin`` of the swing
-    bound."""
+    bound and, if ``descent_acc_max`` is given, accelerates downwards by at most that (m/s^2)."""
     from urban.trajopt import TrajectoryTracker
 
     sim = SwingFreeSim(tasks, task=task)
     rng = np.random.default_rng(seed)
     goals = sim.random_goals(tasks, rng)
     obs = sim.reset(np.zeros((tasks, 3)), goals, rng)
-    expert = TrajectoryTracker(tasks, task=task, swing_margin=swing_margin)
+    expert = TrajectoryTracker(tasks, task=task, swing_margin=swing_margin,
+                               descent_acc_max=descent_acc_max)
     expert.reset(np.arange(tasks), goals)
     steps = int(round(task.time_limit / task.control_dt))
     rows: dict[str, list] = {k: [] for k in ("obs", "next_obs", "executed", "label", "reward",

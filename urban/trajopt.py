@@ -72,6 +72,7 @@ class SwingFreeOptimizer:
     swing_margin: float = 0.6  # use this fraction of the bound, leaving room for noise
     intervals: int = 50
     jerk_max: float = 40.0  # m/s^3
+    descent_acc_max: float | None = None  # m/s^2, bound on downward acceleration (None: a_max)
 
     def __post_init__(self) -> None:
         import casadi as ca
@@ -108,6 +109,8 @@ class SwingFreeOptimizer:
             opti.subject_to(cmd[0] <= (cmd[1] + g) * np.tan(p.tilt_max))
             opti.subject_to(-cmd[0] <= (cmd[1] + g) * np.tan(p.tilt_max))
             opti.subject_to(opti.bounded(-self.jerk_max, U[:, k], self.jerk_max))
+            if self.descent_acc_max is not None:  # falling slackens the pendulum's restoring
+                opti.subject_to(cmd[1] >= -self.descent_acc_max)
             opti.subject_to(opti.bounded(-bound, X[4, k], bound))
         opti.subject_to(X[:, 0] == 0)
         opti.subject_to(X[0:2, n] == target)
@@ -163,13 +166,15 @@ class TrajectoryTracker:
 
     def __init__(self, batch: int, params: QuadLoadParams | None = None,
                  task: TaskConfig | None = None, kp: float = 1.0, kd: float = 1.6,
-                 k_swing: float = 0.8, k_rate: float = 0.15, swing_margin: float = 0.6):
+                 k_swing: float = 0.8, k_rate: float = 0.15, swing_margin: float = 0.6,
+                 descent_acc_max: float | None = None):
         self.params = params or QuadLoadParams()
         self.task = task or TaskConfig()
         # plan within the commands the task lets a controller give
         planning = replace(self.params, a_max=min(self.params.a_max, self.task.action_scale))
         self.optimizer = SwingFreeOptimizer(planning, self.task.swing_bound,
-                                            swing_margin=swing_margin)
+                                            swing_margin=swing_margin,
+                                            descent_acc_max=descent_acc_max)
         self.kp, self.kd = kp, kd
         self.k_swing, self.k_rate = k_swing, k_rate
         self.trajectories: list[Trajectory | None] = [None] * batch

@@ -162,3 +162,16 @@ def test_sitl_vehicle_flies_to_a_target_with_the_policy():
         vehicle.step(0.02)
     assert np.linalg.norm(vehicle.position - vehicle.target) < 0.5
     assert vehicle.swing_violations == 0 and vehicle.max_swing < np.deg2rad(10.0)
+
+
+def test_optimizer_descent_bound_keeps_downward_commands_within_it():
+    from urban.trajopt import SwingFreeOptimizer
+
+    offset = np.array([6.0, 0.0, -6.0])
+    free = SwingFreeOptimizer(swing_margin=0.4).solve(offset)
+    held = SwingFreeOptimizer(swing_margin=0.4, descent_acc_max=0.5).solve(offset)
+    assert free.success and held.success
+    assert free.u[:, 1].min() < -1.0  # unbounded, the plan drops hard
+    assert held.u[:, 1].min() >= -0.5 - 1e-6
+    assert held.duration > free.duration
+    assert np.degrees(np.abs(held.x[:, 4]).max()) <= 4.0 + 1e-6
