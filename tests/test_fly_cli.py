@@ -14,23 +14,9 @@ from cargo_prm.missions import mission_from_enu_path, write_mission
 from sitl.autopilot import Autopilot, SitlConfig
 from sitl.items import mission_to_items
 from tests.cli_helpers import run
+from tests.sitl_helpers import free_port, serve
 
 HOME = (47.3769, 8.5417, 408.0)
-
-
-def free_port(kind=socket.SOCK_STREAM):
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def serve(ap, stop):
-    last = time.monotonic()
-    while not stop.is_set():
-        now = time.monotonic()
-        ap.advance((now - last) * ap.config.speedup)
-        last = now
-        time.sleep(0.002)
 
 
 def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):

@@ -14,6 +14,7 @@ import sitl  # noqa: F401
 from cargo_prm.missions import mission_from_enu_path
 from sitl.autopilot import Autopilot, SitlConfig
 from sitl.items import mission_to_items
+from tests.sitl_helpers import free_port, serve
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 HOME = (47.3769, 8.5417, 408.0)
@@ -24,21 +25,11 @@ def test_mavsdk_flies_a_mission_on_our_sitl():
     from mavsdk.asyncio.plugins.mission_raw.mission_raw import MissionRawAsync
     from mavsdk.plugins.mission_raw import MissionItem
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0))
     stop = threading.Event()
 
-    def serve():
-        last = time.monotonic()
-        while not stop.is_set():
-            now = time.monotonic()
-            ap.advance((now - last) * 20.0)
-            last = now
-            time.sleep(0.002)
-
-    thread = threading.Thread(target=serve, daemon=True)
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [20, 0, 10.0], [20, 10, 10.0]]),
                                     HOME)

@@ -1,7 +1,6 @@
 """The simulated autopilot and the link client over loopback TCP: mission protocol, arming,
 a whole flight, refusals of bad items, and the GCS failsafe."""
 
-import socket
 import threading
 import time
 
@@ -13,14 +12,9 @@ from cargo_prm.link import Link, LinkError, check_url
 from cargo_prm.missions import mission_from_enu_path
 from sitl.autopilot import Autopilot, SitlConfig
 from sitl.items import items_to_mission, mission_to_items
+from tests.sitl_helpers import free_port, serve
 
 HOME = (47.3769, 8.5417, 408.0)
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
@@ -30,15 +24,7 @@ def vehicle():
                                                          gcs_timeout_s=1.5))
     stop = threading.Event()
 
-    def serve():
-        last = time.monotonic()
-        while not stop.is_set():
-            now = time.monotonic()
-            ap.advance((now - last) * ap.config.speedup)
-            last = now
-            time.sleep(0.002)
-
-    thread = threading.Thread(target=serve, daemon=True)
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
     link = Link(f"tcp:127.0.0.1:{port}")
     link.wait_heartbeat()
