@@ -39,16 +39,7 @@ def run_demo(args: argparse.Namespace) -> int:
     home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
     ap = make_autopilot(f"tcpin:127.0.0.1:{port}", None, home, args.speedup, "pd")
     stop = threading.Event()
-
-    def serve():
-        last = time.monotonic()
-        while not stop.is_set():
-            now = time.monotonic()
-            ap.advance((now - last) * args.speedup)
-            last = now
-            time.sleep(0.001)
-
-    thread = threading.Thread(target=serve, daemon=True)
+    thread = threading.Thread(target=ap.run, kwargs={"tick": 0.001, "stop": stop}, daemon=True)
     thread.start()
     try:
         summary = fly_mission(f"tcp:127.0.0.1:{port}", mission, args.out / "telemetry.csv",

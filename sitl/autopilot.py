@@ -32,6 +32,7 @@ DEFAULT_RATES = {"HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "GLOBAL_POSITION_INT": 10.
 MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "GLOBAL_POSITION_INT": 33, "LOCAL_POSITION_NED": 32,
            "ATTITUDE": 30, "VFR_HUD": 74, "HOME_POSITION": 242, "EXTENDED_SYS_STATE": 245,
            "MISSION_CURRENT": 42, "NAMED_VALUE_FLOAT": 251}
+MSG_NAMES = {i: name for name, i in MSG_IDS.items()}
 
 
 @dataclass
@@ -101,10 +102,12 @@ class Autopilot:
         return np.array([float(e), float(n), float(u)])
 
     # ----------------------------------------------------------------- main loop
-    def run(self, duration: float | None = None, tick: float = 0.002) -> None:
-        """Serve until ``duration`` seconds of wall time have passed (forever if None)."""
+    def run(self, duration: float | None = None, tick: float = 0.002, stop=None) -> None:
+        """Serve until ``duration`` seconds of wall time have passed (forever if None) or the
+        ``stop`` event (a ``threading.Event``) is set."""
         start = last = time.monotonic()
-        while duration is None or time.monotonic() - start < duration:
+        while ((duration is None or time.monotonic() - start < duration)
+               and not (stop is not None and stop.is_set())):
             now = time.monotonic()
             self.advance((now - last) * self.config.speedup)
             last = now
@@ -242,7 +245,7 @@ class Autopilot:
             self._set_current(seq)
             self._ack(msg, c, ok)
         elif c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
+            name = MSG_NAMES.get(int(p[0]))
             if name is None:
                 self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
                 return
@@ -251,7 +254,7 @@ class Autopilot:
                                                           else 1e6 / interval)
             self._ack(msg, c, ok)
         elif c == mav.MAV_CMD_REQUEST_MESSAGE:
-            name = next((n for n, i in MSG_IDS.items() if i == int(p[0])), None)
+            name = MSG_NAMES.get(int(p[0]))
             if name is None:
                 self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
                 return

@@ -1,7 +1,6 @@
 """Serving the simulated autopilot from a test thread, on a free loopback port."""
 
 import socket
-import time
 
 
 def free_port(kind=socket.SOCK_STREAM) -> int:
@@ -12,9 +11,4 @@ def free_port(kind=socket.SOCK_STREAM) -> int:
 
 def serve(ap, stop) -> None:
     """Run ``ap`` in wall-clock time (times its speed-up) until ``stop`` is set."""
-    last = time.monotonic()
-    while not stop.is_set():
-        now = time.monotonic()
-        ap.advance((now - last) * ap.config.speedup)
-        last = now
-        time.sleep(0.002)
+    ap.run(stop=stop)

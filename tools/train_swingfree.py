@@ -150,19 +150,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.demos:
         from urban.demonstrations import collect_demonstrations
 
+        def demonstrate(seed: int, student=None):
+            return collect_demonstrations(args.demos, train_task, seed=seed,
+                                          action_noise=args.demo_noise, student=student,
+                                          swing_margin=args.expert_margin,
+                                          descent_acc_max=args.expert_descent_acc)
+
         t0 = time.time()
-        demos = [collect_demonstrations(args.demos, train_task, seed=args.seed + 1000,
-                                        action_noise=args.demo_noise,
-                                        swing_margin=args.expert_margin,
-                                        descent_acc_max=args.expert_descent_acc)]
+        demos = [demonstrate(args.seed + 1000)]
         bc_loss = clone(model, demos, args.algo, args.bc_epochs, seed=args.seed)
         rounds = []
         for r in range(args.dagger):
             student = TorchPolicy(export_sb3_actor(model, hidden), {}).act
-            flown = collect_demonstrations(args.demos, train_task, seed=args.seed + 1001 + r,
-                                           action_noise=args.demo_noise, student=student,
-                                           swing_margin=args.expert_margin,
-                                           descent_acc_max=args.expert_descent_acc)
+            flown = demonstrate(args.seed + 1001 + r, student)
             demos.append(flown)
             bc_loss = clone(model, demos, args.algo, max(args.bc_epochs // 3, 1),
                             seed=args.seed + r + 1)

@@ -68,7 +68,7 @@ def collect_demonstrations(tasks: int, task: TaskConfig, seed: int,
     expert.reset(np.arange(tasks), goals)
     steps = int(round(task.time_limit / task.control_dt))
     rows: dict[str, list] = {k: [] for k in ("obs", "next_obs", "executed", "label", "reward",
-                                             "terminal", "truncated")}
+                                             "terminal", "truncated", "live")}
     alive = np.ones(tasks, dtype=bool)
     reached = np.zeros(tasks, dtype=bool)
     for _ in range(steps):
@@ -77,20 +77,16 @@ def collect_demonstrations(tasks: int, task: TaskConfig, seed: int,
         executed = np.clip(flown + rng.normal(0.0, action_noise, label.shape), -1.0, 1.0)
         nxt, reward, success, violation, truncated = sim.step(executed)
         reached |= success & alive
+        # transitions after a flight ended are not part of it
         for key, value in (("obs", obs), ("next_obs", nxt), ("executed", executed),
-                           ("label", label), ("reward", reward),
-                           ("terminal", violation & alive), ("truncated", truncated & alive)):
+                           ("label", label), ("reward", np.where(alive, reward, 0.0)),
+                           ("terminal", violation & alive), ("truncated", truncated & alive),
+                           ("live", alive)):
             rows[key].append(np.asarray(value).copy())
         alive &= ~(violation | truncated)
         obs = nxt
         if not alive.any():
             break
     arrays = {k: np.stack(v) for k, v in rows.items()}
-    # transitions after a flight ended are not part of it
-    live = np.ones(arrays["terminal"].shape, dtype=bool)
-    ended = np.cumsum(arrays["terminal"] | arrays["truncated"], axis=0)
-    live[1:] = ended[:-1] == 0
-    for key in ("terminal", "truncated"):
-        arrays[key] &= live
-    arrays["reward"] = np.where(live, arrays["reward"], 0.0).astype(np.float32)
-    return Demonstrations(**arrays, live=live, success_rate=float(reached.mean()))
+    arrays["reward"] = arrays["reward"].astype(np.float32)
+    return Demonstrations(**arrays, success_rate=float(reached.mean()))
