@@ -45,12 +45,15 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
     home = tuple(world.scene.origin) if home is None else tuple(float(v) for v in home)
     if not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
         raise InputError(f"--home {home} is not a valid latitude, longitude, altitude")
-    policy = None
-    if controller == "rl":
+    vehicle = Vehicle()
+    if controller == "rl":  # the learned policy, behind its swing shield
         from urban.policy import TorchPolicy
+        from urban.shield import SwingShield
+        from urban.swingfree import TaskConfig
 
-        policy = TorchPolicy.load()
-    vehicle = Vehicle(policy=policy)
+        vehicle.policy = SwingShield(TorchPolicy.load(), vehicle.params,
+                                     TaskConfig(action_scale=vehicle.action_scale,
+                                                control_dt=vehicle.guidance_dt))
     config = SitlConfig(home=home, speedup=speedup, failsafe=failsafe,
                         gcs_timeout_s=gcs_timeout)
     try:

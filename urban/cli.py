@@ -65,10 +65,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                         description="Fly seeded random point-to-point tasks with sensor and "
                         "actuation noise and wind; print a table per controller and write a "
                         "picture of a typical flight.")
-    ev.add_argument("--controller", choices=("rl", "pd", "mpc", "all"), default="all")
+    ev.add_argument("--controller", choices=("rl", "rl-net", "pd", "mpc", "all"), default="all",
+                    help="rl: the learned policy behind its swing shield (urban/shield.py); "
+                    "rl-net: the policy network alone; all: every one of them")
     ev.add_argument("--tasks", type=positive_int, default=1000)
     ev.add_argument("--seed", type=non_negative_int, default=0)
-    ev.add_argument("--policy", type=Path, help="policy stem (.pt + .json; default shipped SAC)")
+    ev.add_argument("--policy", type=Path,
+                    help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
     ev.add_argument("--no-noise", action="store_true", help="fly without noise and wind")
     ev.add_argument("--plot", type=Path, default=Path("controller_flight.png"),
                     help="picture of a typical flight (.png)")
@@ -191,13 +194,17 @@ def run_eval(args: argparse.Namespace) -> int:
     params = QuadLoadParams()
     offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
                                                          np.random.default_rng(args.seed))
-    names = ["rl", "pd", "mpc"] if args.controller == "all" else [args.controller]
+    names = ["rl", "rl-net", "pd", "mpc"] if args.controller == "all" else [args.controller]
     results, optimum = [], None
     for name in names:
-        if name == "rl":
+        if name in ("rl", "rl-net"):
             from urban.policy import DEFAULT_POLICY, TorchPolicy
+            from urban.shield import SwingShield
 
             controller = TorchPolicy.load(args.policy or DEFAULT_POLICY)
+            controller.name = name
+            if name == "rl":
+                controller = SwingShield(controller, params, task)
         elif name == "pd":
             controller = PDController(a_max=task.action_scale)
         else:
@@ -219,6 +226,10 @@ def run_eval(args: argparse.Namespace) -> int:
               f"{fmt(row['max_swing_deg'], '>8.2f')}deg {fmt(row['residual_swing_deg'], '>7.2f')}"
               f"deg {fmt(row['time_to_goal_s'], '>6.2f')}s {fmt(row['time_vs_optimum'], '>7.2f')}"
               f" {row['step_ms']:>7.3f}ms {fmt(row['solve_ms'], '>7.1f')}ms")
+    for row in rows:
+        if "shield_interventions" in row:
+            print(f"{row['controller']}'s shield replaced the network's command in "
+                  f"{row['shield_interventions']:.1%} of its control steps")
     if args.json is not None:
         write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
     plot_flights(args.plot, results, task.control_dt, offsets[0], task.swing_bound)

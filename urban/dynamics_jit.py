@@ -81,11 +81,47 @@ def _step(s, a_cmd, p, dt, wind):  # pragma: no cover - compiled
     return new, min(min(t1, t2), min(t3, t4))
 
 
+def _damping_command(s, a_z, length, damping):  # pragma: no cover - compiled
+    q_dot = _cross(s[9:12], s[6:9])
+    out = np.empty(3)
+    out[0] = damping * length * q_dot[0]
+    out[1] = damping * length * q_dot[1]
+    out[2] = a_z
+    return out
+
+
+def _forecast_swing(states, commands, p, dt, n_hold, n_steps, damping,
+                    stop_above):  # pragma: no cover - compiled
+    n = states.shape[0]
+    out = np.empty(n)
+    wind = np.zeros(3)
+    floor = math.cos(stop_above) if stop_above < math.pi else -2.0
+    for i in range(n):
+        s = states[i].copy()
+        lowest = -s[8]
+        slack = False
+        a_z = max(commands[i, 2], 0.0)
+        for k in range(n_steps):
+            if k < n_hold:
+                cmd = commands[i]
+            else:
+                cmd = _damping_command(s, a_z, p[2], damping)
+            s, tension = _step(s, cmd, p, dt, wind)
+            lowest = min(lowest, -s[8])
+            slack = slack or tension <= 0.0
+            if slack or lowest < floor:
+                break
+        out[i] = np.inf if slack else math.acos(max(-1.0, min(1.0, lowest)))
+    return out
+
+
 if njit is not None:
     _saturate = njit(cache=True)(_saturate)
     _cross = njit(cache=True)(_cross)
     _deriv = njit(cache=True)(_deriv)
     _step = njit(cache=True)(_step)
+    _damping_command = njit(cache=True)(_damping_command)
+    _forecast_swing = njit(cache=True)(_forecast_swing)
 
 
 def pack(p: QuadLoadParams) -> np.ndarray:
@@ -106,3 +142,19 @@ def step_one(state: np.ndarray, a_cmd: np.ndarray, packed: np.ndarray, dt: float
     w = np.zeros(3) if wind is None else np.asarray(wind, dtype=float)
     return _step(np.asarray(state, dtype=float), np.asarray(a_cmd, dtype=float), packed,
                  float(dt), w)
+
+
+def forecast_swing(states: np.ndarray, commands: np.ndarray, packed: np.ndarray, dt: float,
+                   n_hold: int, n_steps: int, damping: float,
+                   stop_above: float = np.inf) -> np.ndarray:
+    """Largest swing angle (radians; inf where the cable goes slack) that each of the (N, 15)
+    states reaches over ``n_steps`` RK4 steps of ``dt`` seconds in still air, when its (N, 3)
+    commanded acceleration (ENU, m/s^2) is held for the first ``n_hold`` steps and
+    :func:`urban.shield.recovery_command` (with the command's climb, never a descent) flies
+    the rest. With
+    ``n_hold == n_steps`` it is the command held throughout. A forecast stops as soon as the
+    swing passes ``stop_above`` (radians), and then reports the swing reached so far (a value
+    above ``stop_above``, not the forecast's maximum): enough to tell safe from unsafe."""
+    return _forecast_swing(np.ascontiguousarray(states, dtype=float),
+                           np.ascontiguousarray(commands, dtype=float), packed, float(dt),
+                           int(n_hold), int(n_steps), float(damping), float(stop_above))

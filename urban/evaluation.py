@@ -24,6 +24,7 @@ class ControllerResult:
     batch_step_s: float  # compute time per control step for the whole batch (s)
     history: np.ndarray  # (steps, 2) distance to goal and swing of task 0
     solve_s: float | None = None  # mean CasADi solve time per task
+    intervention_rate: float | None = None  # share of flying steps a shield's command replaced
 
     def row(self, optimum: np.ndarray | None) -> dict:
         ok = self.success
@@ -42,6 +43,8 @@ class ControllerResult:
             "time_vs_optimum": ratio,
             "step_ms": self.step_s * 1e3,
             "solve_ms": None if self.solve_s is None else self.solve_s * 1e3,
+            **({} if self.intervention_rate is None
+               else {"shield_interventions": self.intervention_rate}),
         }
 
 
@@ -68,11 +71,16 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
     max_swing = np.zeros(n)
     history = []
     act_time, calls = 0.0, 0
+    shielded = hasattr(controller, "last_interventions")
+    replaced, flying = 0, 0
     while not done.all():
         t0 = time.perf_counter()
         actions = controller.act(obs)
         act_time += time.perf_counter() - t0
         calls += 1
+        if shielded:  # count the steps of flights still under way only
+            replaced += int(controller.last_interventions[~done].sum())
+            flying += int((~done).sum())
         actions[done] = 0.0
         obs, _, ok, bad, trunc = sim.step(actions)
         live = ~done
@@ -88,7 +96,8 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
                             float(sim.residual_swing()[0])))
     single = _single_robot_step_time(controller, obs[:1])
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
-                            single, act_time / max(calls, 1), np.asarray(history), solve_s)
+                            single, act_time / max(calls, 1), np.asarray(history), solve_s,
+                            replaced / max(flying, 1) if shielded else None)
 
 
 def _single_robot_step_time(controller, obs: np.ndarray, repeats: int = 200) -> float:

@@ -58,6 +58,21 @@ def build_observation(state: np.ndarray, goal: np.ndarray) -> np.ndarray:
                           axis=1)
 
 
+def state_from_observation(obs: np.ndarray) -> np.ndarray:
+    """(B, 15) observations -> (B, 15) dynamics states with the goal at the origin: the inverse
+    of :func:`build_observation` (the cable direction renormalised, the cable's angular
+    velocity recovered from its rate as q x dq/dt, which is exact for a taut cable)."""
+    obs = np.atleast_2d(np.asarray(obs, dtype=float))
+    state = np.empty((len(obs), 15))
+    q = obs[:, 6:9] / np.maximum(np.linalg.norm(obs[:, 6:9], axis=1, keepdims=True), 1e-9)
+    state[:, POS] = -obs[:, 0:3] * POS_SCALE
+    state[:, VEL] = obs[:, 3:6] * VEL_SCALE
+    state[:, CABLE] = q
+    state[:, OMEGA] = np.cross(q, obs[:, 9:12] * RATE_SCALE)
+    state[:, ACC] = obs[:, 12:15] * ACC_SCALE if obs.shape[1] >= 15 else 0.0
+    return state
+
+
 @dataclass(frozen=True)
 class TaskConfig:
     """Task, noise and reward settings (SI units, angles in radians)."""

@@ -8,6 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from cargo_prm import InputError
+from tests.sitl_helpers import free_port
 from urban.controllers import PDController
 from urban.dynamics import QuadLoadParams
 from urban.evaluation import fly
@@ -151,10 +152,14 @@ def test_shipped_policy_flies_noisy_tasks_swing_free():
 
 
 def test_sitl_vehicle_flies_to_a_target_with_the_policy():
-    from sitl.vehicle import Vehicle
-    from urban.policy import TorchPolicy
+    """As ``cargo-prm sitl --controller rl`` flies: the policy behind its swing shield."""
+    from sitl.cli import make_autopilot
+    from urban.shield import SwingShield
 
-    vehicle = Vehicle(policy=TorchPolicy.load())
+    ap = make_autopilot(f"udpout:127.0.0.1:{free_port()}", None, None, 1.0, "rl", "rtl", 5.0)
+    ap.conn.close()
+    vehicle = ap.vehicle
+    assert isinstance(vehicle.policy, SwingShield)
     vehicle.armed, vehicle.landed = True, False
     vehicle.state[0, 2] = 10.0
     vehicle.target = np.array([8.0, -5.0, 10.0])

@@ -1,0 +1,125 @@
+"""The swing shield: its forecast, its state reconstruction, and what it changes."""
+
+import numpy as np
+
+from urban.dynamics import QuadLoadParams, hover_state, rollout, step, swing_angle
+from urban.dynamics_jit import forecast_swing, pack
+from urban.evaluation import fly
+from urban.shield import ShieldConfig, SwingShield, recovery_command
+from urban.swingfree import SwingFreeSim, TaskConfig, build_observation, state_from_observation
+
+
+def swinging_states(n: int, seed: int, swing_deg: float = 6.0) -> np.ndarray:
+    """Hovering states with the load displaced and moving, the quadrotor moving and
+    accelerating (a taut cable: q unit length, omega normal to q)."""
+    rng = np.random.default_rng(seed)
+    s = hover_state(n, rng.uniform(-5, 5, (n, 3)))
+    tilt = np.deg2rad(rng.uniform(0, swing_deg, n))
+    azimuth = rng.uniform(0, 2 * np.pi, n)
+    s[:, 6:9] = np.c_[np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
+                      -np.cos(tilt)]
+    w = rng.normal(0, 0.3, (n, 3))
+    s[:, 9:12] = w - np.sum(w * s[:, 6:9], axis=1, keepdims=True) * s[:, 6:9]
+    s[:, 3:6] = rng.normal(0, 1.0, (n, 3))
+    s[:, 12:15] = rng.normal(0, 0.5, (n, 3))
+    return s
+
+
+def test_state_from_observation_inverts_the_observation():
+    states = swinging_states(64, 0)
+    goals = np.random.default_rng(1).uniform(-10, 10, (64, 3))
+    back = state_from_observation(build_observation(states, goals))
+    expected = states.copy()
+    expected[:, 0:3] -= goals  # the goal is the origin of the reconstructed frame
+    assert np.allclose(back, expected, atol=1e-12)
+
+
+def test_forecast_of_a_held_command_equals_the_batched_kernel():
+    params = QuadLoadParams()
+    states = swinging_states(16, 2)
+    commands = np.random.default_rng(3).uniform(-2, 2, (16, 3))
+    traj, _ = rollout(states, commands, params, duration=0.5, dt=0.025)
+    expected = swing_angle(traj).max(axis=0)
+    got = forecast_swing(states, commands, pack(params), 0.025, 20, 20, 5.0)
+    assert np.allclose(got, expected, atol=1e-10)
+
+
+def test_forecast_flies_the_recovery_law_after_the_command():
+    """The compiled forecast's recovery is the numpy :func:`recovery_command`, recomputed at
+    every forecast step; and that law calms a swinging load."""
+    params, dt, damping = QuadLoadParams(), 0.025, 5.0
+    states = swinging_states(16, 4, swing_deg=8.0)
+    commands = np.random.default_rng(5).uniform(-2, 2, (16, 3))
+    s, worst = states.copy(), swing_angle(states)
+    for k in range(40):
+        cmd = commands if k < 2 else recovery_command(s, commands[:, 2], params, damping)
+        s, _ = step(s, cmd, params, dt)
+        worst = np.maximum(worst, swing_angle(s))
+    got = forecast_swing(states, commands, pack(params), dt, 2, 40, damping)
+    assert np.allclose(got, worst, atol=1e-10)
+    limit = np.median(worst)  # cut short past a limit: same verdict, exact below it
+    cut = forecast_swing(states, commands, pack(params), dt, 2, 40, damping, limit)
+    assert np.array_equal(cut > limit, worst > limit)
+    assert np.allclose(cut[worst <= limit], worst[worst <= limit], atol=1e-10)
+    s = states.copy()
+    for _ in range(120):  # 3 s of recovery alone
+        s, _ = step(s, recovery_command(s, np.zeros(16), params, damping), params, dt)
+    assert np.degrees(swing_angle(s)).max() < 1.0 < np.degrees(swing_angle(states)).max()
+
+
+class Constant:
+    """A stand-in policy that always asks for the same normalised command."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=float)
+
+    def act(self, obs):
+        return np.tile(self.action, (len(obs), 1))
+
+
+def test_shield_passes_commands_with_a_safe_forecast_unchanged():
+    shield = SwingShield(Constant([0.1, -0.05, 0.0]))
+    obs = build_observation(hover_state(4), np.zeros((4, 3)))
+    assert np.array_equal(shield.act(obs), np.tile([0.1, -0.05, 0.0], (4, 1)))
+    assert shield.steps == 4 and shield.interventions == 0
+
+
+def test_shield_replaces_a_command_that_would_sling_the_load():
+    """Load 8 degrees out towards +x and still rising; the policy asks to brake hard towards
+    -x while descending (which slackens the pendulum): the shield flies a command with a
+    lower forecast, under its threshold where any blend towards the recovery law is."""
+    params, config = QuadLoadParams(), ShieldConfig()
+    state = hover_state(1)
+    tilt = np.deg2rad(8.0)
+    state[0, 6:9] = [np.sin(tilt), 0.0, -np.cos(tilt)]
+    state[0, 9:12] = [0.0, -0.4, 0.0]  # omega about -y: the load swings further towards +x
+    obs = build_observation(state, np.zeros((1, 3)))
+    shield = SwingShield(Constant([-1.0, 0.0, -1.0]), params, config=config)
+    raw = np.array([[-2.0, 0.0, -2.0]])
+    assert shield.forecast(state, raw)[0] > config.threshold
+    action = shield.act(obs)
+    assert shield.interventions == 1
+    chosen = shield.forecast(state, action * 2.0)[0]
+    recovery = np.clip(recovery_command(state, raw[:, 2], params, config.damping), -2.0, 2.0)
+    calm = shield.forecast(state, recovery)[0]  # the action space bounds the recovery too
+    assert chosen < shield.forecast(state, raw)[0]
+    assert chosen <= max(config.threshold, calm) + 1e-12
+
+
+def test_shielded_policy_keeps_noisy_flights_under_the_bound_and_rarely_intervenes():
+    """The shipped policy behind its shield on 300 seeded tasks with noise and wind (a set on
+    which the network alone swings past the bound): every flight arrives without a violation,
+    and the shield leaves the large majority of commands as the network gave them."""
+    from urban.policy import TorchPolicy
+
+    task, params = TaskConfig(), QuadLoadParams()
+    offsets = SwingFreeSim(1, task=task).random_goals(300, np.random.default_rng(100))
+    network = TorchPolicy.load()
+    bare = fly(network, offsets, 101, task, params)
+    shield = SwingShield(network, params, task)
+    shielded = fly(shield, offsets, 101, task, params)
+    assert bare.violation.any()  # the set is hard enough for the shield to matter
+    assert shielded.success.all() and not shielded.violation.any()
+    assert np.degrees(shielded.max_swing.max()) < 10.0
+    assert shield.interventions / shield.steps < 0.2
+    assert np.nanmean(shielded.time_to_goal) < 1.05 * np.nanmean(bare.time_to_goal[bare.success])

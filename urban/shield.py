@@ -1,0 +1,125 @@
+"""A predictive swing shield: the learned policy's safety filter against the load-displacement
+bound.
+
+Each control step the shield asks, for every robot, whether the load would stay under
+``threshold`` (a margin under the task's bound, for noise, wind and model error) if the
+policy's command were flown for one control period and a swing-damping recovery law took over
+after it, for ``horizon`` seconds (the nominal model in still air, from the state the
+observation describes). Where the answer is yes, the policy's command passes unchanged. Where
+it is no, the shield flies the first of a short list of blends from the policy's command
+towards the recovery command whose forecast stays under the threshold, or the recovery command
+itself when none does. Because a recovery that works exists after every command
+it lets through, the check can be repeated at the next step (the recursive argument of
+predictive safety filters; Wabersich and Zeilinger, Automatica 2021), and the policy keeps
+control everywhere the recovery is not needed: a shielded RL agent in the sense of Alshiekh et
+al., "Safe reinforcement learning via shielding", AAAI 2018.
+
+The recovery law (:func:`recovery_command`) is pure swing damping: the quadrotor accelerates
+after a load that swings away from it (a crane operator's move) and gravity restores the
+pendulum; vertically it keeps a climb but never descends, since falling slackens the pendulum
+and a climb stiffens it. (Holding the current cable angle's equilibrium instead, or part of
+it, was measured to let the swing grow through the acceleration lag.) The forecast is one
+compiled loop (:func:`urban.dynamics_jit.forecast_swing`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from urban.dynamics import QuadLoadParams
+from urban.dynamics_jit import forecast_swing, pack
+from urban.swingfree import TaskConfig, state_from_observation
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """Shield settings (angles in radians, times in seconds)."""
+
+    threshold: float = np.deg2rad(7.5)  # forecast swing that triggers the shield
+    horizon: float = 1.0  # forecast length: about half the pendulum's period
+    predict_dt: float = 0.025  # RK4 step of the forecast (two per 0.05 s control period)
+    damping: float = 5.0  # 1/s, recovery gain on the load's velocity relative to the quadrotor
+    blends: tuple[float, ...] = (0.75, 0.5, 0.25)  # shares of the policy's command to try
+
+
+@dataclass
+class SwingShield:
+    """``act(obs (B, 15)) -> actions (B, 3)`` in [-1, 1]: ``policy``'s actions, filtered."""
+
+    policy: object
+    params: QuadLoadParams = field(default_factory=QuadLoadParams)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    config: ShieldConfig = field(default_factory=ShieldConfig)
+    name: str = "rl"
+    steps: int = 0  # robot-steps seen
+    interventions: int = 0  # robot-steps whose command the shield replaced
+    last_interventions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        c = self.config
+        self._packed = pack(self.params)
+        self._n_hold = max(1, int(round(self.task.control_dt / c.predict_dt)))
+        self._n_steps = max(self._n_hold, int(round(c.horizon / c.predict_dt)))
+
+    @property
+    def meta(self) -> dict:
+        return getattr(self.policy, "meta", {})
+
+    def forecast(self, states: np.ndarray, commands: np.ndarray,
+                 stop_above: float = np.inf) -> np.ndarray:
+        """(N,) largest swing (radians) of each (N, 15) state when its (N, 3) command (m/s^2,
+        ENU) is flown for one control period and the recovery law for the rest (cut short
+        once past ``stop_above``: see :func:`urban.dynamics_jit.forecast_swing`)."""
+        c = self.config
+        return forecast_swing(states, commands, self._packed, c.predict_dt, self._n_hold,
+                              self._n_steps, c.damping, stop_above)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        scale, limit = self.task.action_scale, self.config.threshold
+        command = np.asarray(self.policy.act(obs), dtype=float) * scale
+        state = state_from_observation(obs)
+        risky = np.flatnonzero(self.forecast(state, command, limit) > limit)
+        self.steps += len(command)
+        self.last_interventions = np.zeros(len(command), dtype=bool)
+        self.last_interventions[risky] = True
+        if risky.size:
+            command[risky] = self._safest(state[risky], command[risky], limit)
+            self.interventions += risky.size
+        return np.clip(command / scale, -1.0, 1.0)
+
+    def _safest(self, state: np.ndarray, command: np.ndarray, limit: float) -> np.ndarray:
+        """The first blend towards the recovery command (most of the policy's command first)
+        whose forecast stays under ``limit``; the recovery command where none does. Blends
+        are tried in order, each only for the robots still without a safe one."""
+        scale = self.task.action_scale
+        recovery = np.clip(recovery_command(state, command[:, 2], self.params,
+                                            self.config.damping), -scale, scale)
+        chosen = recovery.copy()
+        open_ = np.arange(len(state))
+        for keep in self.config.blends:
+            blend = recovery[open_] + keep * (command[open_] - recovery[open_])
+            safe = self.forecast(state[open_], blend, limit) <= limit
+            chosen[open_[safe]] = blend[safe]
+            open_ = open_[~safe]
+            if not open_.size:
+                break
+        return chosen
+
+    def reset(self, *args, **kwargs) -> None:
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+
+def recovery_command(state: np.ndarray, climb: np.ndarray, params: QuadLoadParams,
+                     damping: float) -> np.ndarray:
+    """(B, 3) swing-damping accelerations (m/s^2, ENU) for (B, 15) states: horizontally
+    ``damping`` (1/s) times the load's velocity relative to the quadrotor (the quadrotor
+    follows a load that swings away, and the pendulum's own gravity restores it); vertically
+    ``climb`` (B,) where positive, else zero. The compiled forecast flies the same law."""
+    q_dot = np.cross(state[:, 9:12], state[:, 6:9])
+    out = np.empty((len(state), 3))
+    out[:, 0:2] = damping * params.cable_length * q_dot[:, 0:2]
+    out[:, 2] = np.maximum(climb, 0.0)
+    return out
