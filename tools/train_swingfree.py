@@ -9,7 +9,10 @@ With no options it reproduces the shipped policy: 256 demonstration flights of t
 tracker (planning within 0.4 of the swing bound, DART action noise), behaviour cloning into the
 TD3 actor, 4 DAgger rounds (the policy flies, the tracker labels), the flown transitions into
 the replay buffer, then TD3+BC on the live environments (actor frozen for the first 30,000
-steps while the critic learns). ``--demos 0 --algo sac`` learns from scratch.
+steps while the critic learns), then two rounds of distilling the swing shield
+(:mod:`urban.shield`) into the selected policy: each round it flies 2,048 tasks alone, the
+shield labels what it would have flown, the actor regresses onto that. ``--demos 0 --algo
+sac`` learns from scratch.
 
 Trains on the batched ``SwingFreeVecEnv`` (sensor and actuation noise, steady wind), evaluates
 the deterministic policy on 200 fixed tasks every ``--eval-every`` steps, keeps the best, and
@@ -100,6 +103,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="DAgger rounds after cloning: the policy flies, the tracker labels")
     parser.add_argument("--freeze-actor", type=int, default=30_000,
                         help="with demos: environment steps the critic learns alone")
+    parser.add_argument("--shield-rounds", type=int, default=2,
+                        help="after RL: rounds of distilling the swing shield into the policy "
+                        "(it flies alone, the shield labels; 0: none)")
+    parser.add_argument("--shield-flights", type=int, default=2048)
+    parser.add_argument("--shield-weight", type=float, default=20.0,
+                        help="extra loss weight of the states where the shield intervened")
+    parser.add_argument("--shield-epochs", type=int, default=3)
+    parser.add_argument("--shield-lr", type=float, default=1e-4)
     args = parser.parse_args(argv)
     out = args.out or Path(f"urban/policies/swingfree_{args.algo}")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -238,17 +249,67 @@ def main(argv: list[str] | None = None) -> int:
                 "torch": torch.__version__}
         write_text_atomic(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
         with open(str(out) + "_curve.csv", "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(history[0]))
+            fields = list(dict.fromkeys(k for row in history for k in row))
+            writer = csv.DictWriter(handle, fieldnames=fields, restval="")
             writer.writeheader()
             writer.writerows(history)
         _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper(), args.eval_tasks)
 
     Evaluate.save = staticmethod(save)
     model.learn(total_timesteps=args.steps, callback=Evaluate())
+    if args.shield_rounds:
+        distill_shield(best, history, args, hidden)
     save(final=True)
     print(f"wrote {out.with_suffix('.pt')} (best at {best['row']['steps']} steps: "
           f"{best['row']['success']:.1%} success)")
     return 0
+
+
+def distill_shield(best: dict, history: list[dict], args, hidden: list[int]) -> None:
+    """DAgger with the swing shield as the expert, from the selected RL policy: each round the
+    policy flies ``--shield-flights`` noisy tasks alone, the shield labels every state, and the
+    actor regresses onto all rounds' labels (squared error, ``--shield-weight`` more where the
+    shield intervened, so that the rare states before a violation count). The result replaces
+    the selected policy; each round's evaluation joins the history."""
+    import torch
+
+    from urban.demonstrations import collect_shield_corrections
+    from urban.policy import TorchPolicy, build_actor
+
+    actor = build_actor(OBS_DIM, 3, hidden)
+    actor.load_state_dict(best["state"])
+    policy = TorchPolicy(actor, {})
+    optimizer = torch.optim.Adam(actor.parameters(), lr=args.shield_lr)
+    generator = torch.Generator().manual_seed(0)
+    sets, steps = [], history[-1]["steps"]
+    for r in range(args.shield_rounds):
+        t0 = time.time()
+        sets.append(collect_shield_corrections(policy, args.shield_flights, TaskConfig(),
+                                               seed=5000 + r))
+        steps += len(sets[-1].obs)
+        obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
+        label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),
+                                dtype=torch.float32)
+        weight = torch.as_tensor(1.0 + args.shield_weight * np.concatenate(
+            [c.intervened for c in sets]), dtype=torch.float32)
+        actor.train()
+        for _ in range(args.shield_epochs):
+            order = torch.randperm(len(obs), generator=generator)
+            for start in range(0, len(obs), 256):
+                idx = order[start:start + 256]
+                loss = (weight[idx] * ((actor(obs[idx]) - label[idx]) ** 2).sum(1)).mean()
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+        actor.eval()
+        stats = evaluate(policy.act, n_tasks=args.eval_tasks)
+        row = {"steps": steps, "minutes": (time.time() - t0) / 60, "stage": "shield",
+               "train_success": sets[-1].success_rate, **stats,
+               "shield_interventions": float(sets[-1].intervened.mean()),
+               "flown_violations": sets[-1].violations}
+        history.append(row)
+        print(json.dumps(row), flush=True)
+    best.update(state={k: v.clone() for k, v in actor.state_dict().items()}, row=history[-1])
 
 
 def _joined(demos) -> dict[str, np.ndarray]:
@@ -311,6 +372,9 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     ax.plot(steps, [h["success"] for h in history], "-o", label=f"eval success ({tasks} tasks)")
     ax.plot(steps, [h["train_success"] for h in history], "-", label="training episodes")
+    shield = [h["steps"] for h in history if h.get("stage") == "shield"]
+    if shield:
+        ax.axvline(shield[0], color="k", ls=":", lw=0.8, label="shield distillation rounds")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1.02)

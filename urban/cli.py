@@ -22,6 +22,9 @@ DEFAULT_CONNECTION_DISTANCE = 100.0
 MISSION_SUFFIXES = (".plan", ".waypoints", ".txt", ".kml", ".geojson")
 
 
+CONTROLLERS = ("rl", "rl-net", "pd", "pd+shield", "mpc")
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="urban_command", metavar="SUBCOMMAND",
                                 parser_class=type(parser))
@@ -65,9 +68,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         description="Fly seeded random point-to-point tasks with sensor and "
                         "actuation noise and wind; print a table per controller and write a "
                         "picture of a typical flight.")
-    ev.add_argument("--controller", choices=("rl", "rl-net", "pd", "mpc", "all"), default="all",
+    ev.add_argument("--controller", choices=CONTROLLERS + ("all",), default="all",
                     help="rl: the learned policy behind its swing shield (urban/shield.py); "
-                    "rl-net: the policy network alone; all: every one of them")
+                    "rl-net: the policy network alone; pd+shield: the naive PD behind the "
+                    "same shield; all: every one of them")
     ev.add_argument("--tasks", type=positive_int, default=1000)
     ev.add_argument("--seed", type=non_negative_int, default=0)
     ev.add_argument("--policy", type=Path,
@@ -194,7 +198,7 @@ def run_eval(args: argparse.Namespace) -> int:
     params = QuadLoadParams()
     offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
                                                          np.random.default_rng(args.seed))
-    names = ["rl", "rl-net", "pd", "mpc"] if args.controller == "all" else [args.controller]
+    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
     results, optimum = [], None
     for name in names:
         if name in ("rl", "rl-net"):
@@ -205,8 +209,12 @@ def run_eval(args: argparse.Namespace) -> int:
             controller.name = name
             if name == "rl":
                 controller = SwingShield(controller, params, task)
-        elif name == "pd":
+        elif name in ("pd", "pd+shield"):
+            from urban.shield import SwingShield
+
             controller = PDController(a_max=task.action_scale)
+            if name == "pd+shield":
+                controller = SwingShield(controller, params, task, name=name)
         else:
             from urban.trajopt import TrajectoryTracker
 
@@ -228,8 +236,8 @@ def run_eval(args: argparse.Namespace) -> int:
               f" {row['step_ms']:>7.3f}ms {fmt(row['solve_ms'], '>7.1f')}ms")
     for row in rows:
         if "shield_interventions" in row:
-            print(f"{row['controller']}'s shield replaced the network's command in "
-                  f"{row['shield_interventions']:.1%} of its control steps")
+            print(f"{row['controller']}: the shield replaced the controller's command in "
+                  f"{row['shield_interventions']:.1%} of the control steps")
     if args.json is not None:
         write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
     plot_flights(args.plot, results, task.control_dt, offsets[0], task.swing_bound)

@@ -90,3 +90,51 @@ def collect_demonstrations(tasks: int, task: TaskConfig, seed: int,
     arrays = {k: np.stack(v) for k, v in rows.items()}
     arrays["reward"] = arrays["reward"].astype(np.float32)
     return Demonstrations(**arrays, success_rate=float(reached.mean()))
+
+
+@dataclass
+class ShieldCorrections:
+    """States a policy visited flying alone, labelled with what its swing shield would have
+    flown there: ``obs`` (n, 15), ``label`` (n, 3) in [-1, 1], ``intervened`` (n,) where the
+    shield replaced the policy's command; and how the flights went."""
+
+    obs: np.ndarray
+    label: np.ndarray
+    intervened: np.ndarray
+    success_rate: float
+    violations: int
+
+
+def collect_shield_corrections(policy, tasks: int, task: TaskConfig, seed: int,
+                               params=None) -> ShieldCorrections:
+    """DAgger with the swing shield as the expert: ``policy`` (``act(obs) -> actions``) flies
+    ``tasks`` random flights alone (one episode each, ending as ``task`` says); every state it
+    visits is labelled with the action of :class:`urban.shield.SwingShield` around it, which
+    is the policy's own action except where the shield's forecast sees the bound coming."""
+    from urban.dynamics import QuadLoadParams
+    from urban.shield import SwingShield
+
+    params = params or QuadLoadParams()
+    shield = SwingShield(policy, params, task)
+    sim = SwingFreeSim(tasks, params, task)
+    rng = np.random.default_rng(seed)
+    obs = sim.reset(np.zeros((tasks, 3)), sim.random_goals(tasks, rng), rng)
+    done = np.zeros(tasks, dtype=bool)
+    reached = np.zeros(tasks, dtype=bool)
+    bad = np.zeros(tasks, dtype=bool)
+    rows: dict[str, list] = {"obs": [], "label": [], "intervened": []}
+    while not done.all():
+        label = shield.act(obs)
+        flown = np.asarray(policy.act(obs), dtype=float)
+        live = ~done
+        rows["obs"].append(obs[live])
+        rows["label"].append(label[live])
+        rows["intervened"].append(shield.last_interventions[live])
+        flown[done] = 0.0
+        obs, _, success, violation, truncated = sim.step(flown)
+        reached |= success & live
+        bad |= violation & live
+        done |= success | violation | truncated
+    arrays = {k: np.concatenate(v) for k, v in rows.items()}
+    return ShieldCorrections(**arrays, success_rate=float(reached.mean()),
+                             violations=int(bad.sum()))

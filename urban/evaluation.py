@@ -121,8 +121,9 @@ def plot_flights(target, results: list[ControllerResult], dt: float, offset: np.
     fig, (ax_d, ax_s) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True)
     for res in results:
         t = np.arange(1, len(res.history) + 1) * dt
-        ax_d.plot(t, res.history[:, 0], label=res.name)
-        ax_s.plot(t, np.degrees(res.history[:, 1]), label=res.name)
+        style = {"ls": "--"} if res.name.endswith("-net") else {}  # on top of its shielded twin
+        ax_d.plot(t, res.history[:, 0], label=res.name, **style)
+        ax_s.plot(t, np.degrees(res.history[:, 1]), label=res.name, **style)
     ax_s.axhline(np.degrees(bound), color="k", ls="--", lw=0.8, label="bound")
     ax_d.set_ylabel("distance to goal [m]")
     ax_s.set_ylabel("swing angle [deg]")

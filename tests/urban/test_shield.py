@@ -106,20 +106,34 @@ def test_shield_replaces_a_command_that_would_sling_the_load():
     assert chosen <= max(config.threshold, calm) + 1e-12
 
 
-def test_shielded_policy_keeps_noisy_flights_under_the_bound_and_rarely_intervenes():
-    """The shipped policy behind its shield on 300 seeded tasks with noise and wind (a set on
-    which the network alone swings past the bound): every flight arrives without a violation,
-    and the shield leaves the large majority of commands as the network gave them."""
+def test_shield_keeps_even_the_naive_pd_controller_under_the_bound():
+    """PD position control ignores the load and swings past the bound in nearly every flight;
+    behind the shield the same controller flies the same noisy tasks without a violation."""
+    from urban.controllers import PDController
+
+    task, params = TaskConfig(), QuadLoadParams()
+    offsets = SwingFreeSim(1, task=task).random_goals(100, np.random.default_rng(7))
+    bare = fly(PDController(a_max=task.action_scale), offsets, 8, task, params)
+    shield = SwingShield(PDController(a_max=task.action_scale), params, task, name="pd+shield")
+    shielded = fly(shield, offsets, 8, task, params)
+    assert bare.violation.mean() > 0.9
+    assert not shielded.violation.any() and shielded.success.mean() > 0.95
+    assert np.degrees(shielded.max_swing.max()) < 10.0
+    assert shielded.intervention_rate > 0.1  # here the shield does much of the work
+
+
+def test_shielded_policy_flies_noisy_tasks_and_rarely_intervenes():
+    """The shipped policy behind its shield (``--controller rl``) on 300 seeded tasks with
+    noise and wind: every flight arrives without a violation, the shield leaves almost every
+    command as the network gave it, and arrivals are no slower than the network's alone."""
     from urban.policy import TorchPolicy
 
     task, params = TaskConfig(), QuadLoadParams()
     offsets = SwingFreeSim(1, task=task).random_goals(300, np.random.default_rng(100))
     network = TorchPolicy.load()
     bare = fly(network, offsets, 101, task, params)
-    shield = SwingShield(network, params, task)
-    shielded = fly(shield, offsets, 101, task, params)
-    assert bare.violation.any()  # the set is hard enough for the shield to matter
+    shielded = fly(SwingShield(network, params, task), offsets, 101, task, params)
     assert shielded.success.all() and not shielded.violation.any()
     assert np.degrees(shielded.max_swing.max()) < 10.0
-    assert shield.interventions / shield.steps < 0.2
-    assert np.nanmean(shielded.time_to_goal) < 1.05 * np.nanmean(bare.time_to_goal[bare.success])
+    assert shielded.intervention_rate < 0.02
+    assert np.nanmean(shielded.time_to_goal) < 1.02 * np.nanmean(bare.time_to_goal[bare.success])

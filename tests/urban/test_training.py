@@ -1,5 +1,6 @@
 """tools/train_swingfree.py end to end at toy size: demonstrations, cloning, DAgger, replay
-seeding, SB3 updates, evaluation and the written policy files (which the loader accepts)."""
+seeding, SB3 updates, shield distillation, evaluation and the written policy files (which the
+loader accepts)."""
 
 import json
 import runpy
@@ -18,7 +19,8 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     out = tmp_path / "toy"
     argv = ["--algo", "td3bc", "--steps", "400", "--eval-every", "200", "--envs", "4",
             "--demos", "8", "--dagger", "1", "--bc-epochs", "2", "--freeze-actor", "200",
-            "--hidden", "16,16", "--out", str(out)]
+            "--hidden", "16,16", "--shield-rounds", "2", "--shield-flights", "6",
+            "--out", str(out)]
     monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
     train = runpy.run_path(str(SCRIPT))["main"]
     assert train(argv) == 0
@@ -27,6 +29,11 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     assert meta["demonstrations"]["flights"] == 8 and len(meta["demonstrations"]
                                                              ["dagger_rounds"]) == 1
     assert [row["steps"] for row in meta["history"]][0] == 0  # the cloned policy is evaluated
+    shield = [row for row in meta["history"] if row.get("stage") == "shield"]
+    assert len(shield) == 2 and shield[1]["steps"] > shield[0]["steps"] > 400
+    assert meta["selected"] == shield[-1]  # the distilled policy is the one written
+    state = __import__("torch").load(out.with_suffix(".pt"), weights_only=True)
+    assert set(state) == {"0.weight", "0.bias", "2.weight", "2.bias", "4.weight", "4.bias"}
     assert meta["command"].startswith("python tools/train_swingfree.py --algo td3bc")
     assert Path(str(out) + "_curve.png").read_bytes()[:4] == b"\x89PNG"
     policy = TorchPolicy.load(out)

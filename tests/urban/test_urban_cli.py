@@ -116,13 +116,14 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
                          "6", "--plot", str(plot), "--json", str(table))
     assert code == 0, err
     rows = json.loads(table.read_text())
-    assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "mpc"]
-    mpc = rows[3]
+    assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc"]
+    mpc = rows[4]
     assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
     assert rows[2]["violations"] >= 5  # the naive PD swings past the bound
     assert 0.0 <= rows[0]["shield_interventions"] < 0.5  # the shielded policy reports its share
     assert "shield_interventions" not in rows[1]  # the network alone has no shield
-    assert "shield replaced" in out
+    assert rows[3]["shield_interventions"] > rows[0]["shield_interventions"]
+    assert "the shield replaced" in out
     assert plot.read_bytes()[:4] == b"\x89PNG"
     code, _, err = run(capsys, "urban", "eval-controller", "--policy", str(tmp_path / "none"),
                        "--controller", "rl", "--tasks", "2", "--plot", str(plot))
