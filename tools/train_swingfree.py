@@ -379,7 +379,16 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1.02)
     ax.set_title(f"{algo} swing-free policy: learning curve")
-    ax.legend()
+    times = [(h["steps"], h["mean_time"]) for h in history if h.get("mean_time") is not None]
+    lines, labels = ax.get_legend_handles_labels()
+    if times:
+        right = ax.twinx()
+        right.plot(*zip(*times, strict=True), "s--", color="tab:green", ms=4,
+                   label="eval mean time to goal")
+        right.set_ylabel("mean time to goal [s]")
+        more = right.get_legend_handles_labels()
+        lines, labels = lines + more[0], labels + more[1]
+    ax.legend(lines, labels, loc="lower right")
     save_png(fig, target)
 
 

@@ -237,7 +237,7 @@ def run_eval(args: argparse.Namespace) -> int:
     for row in rows:
         if "shield_interventions" in row:
             print(f"{row['controller']}: the shield replaced the controller's command in "
-                  f"{row['shield_interventions']:.1%} of the control steps")
+                  f"{row['shield_interventions']:.2%} of the control steps")
     if args.json is not None:
         write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
     plot_flights(args.plot, results, task.control_dt, offsets[0], task.swing_bound)
