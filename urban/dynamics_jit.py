@@ -81,16 +81,16 @@ def _step(s, a_cmd, p, dt, wind):  # pragma: no cover - compiled
     return new, min(min(t1, t2), min(t3, t4))
 
 
-def _damping_command(s, a_z, length, damping):  # pragma: no cover - compiled
+def _damping_command(s, a_z, length, damping, limit):  # pragma: no cover - compiled
     q_dot = _cross(s[9:12], s[6:9])
     out = np.empty(3)
-    out[0] = damping * length * q_dot[0]
-    out[1] = damping * length * q_dot[1]
-    out[2] = a_z
+    out[0] = max(-limit, min(limit, damping * length * q_dot[0]))
+    out[1] = max(-limit, min(limit, damping * length * q_dot[1]))
+    out[2] = max(-limit, min(limit, a_z))
     return out
 
 
-def _forecast_swing(states, commands, p, dt, n_hold, n_steps, damping,
+def _forecast_swing(states, commands, p, dt, n_hold, n_steps, damping, limit,
                     stop_above):  # pragma: no cover - compiled
     n = states.shape[0]
     out = np.empty(n)
@@ -105,7 +105,7 @@ def _forecast_swing(states, commands, p, dt, n_hold, n_steps, damping,
             if k < n_hold:
                 cmd = commands[i]
             else:
-                cmd = _damping_command(s, a_z, p[2], damping)
+                cmd = _damping_command(s, a_z, p[2], damping, limit)
             s, tension = _step(s, cmd, p, dt, wind)
             lowest = min(lowest, -s[8])
             slack = slack or tension <= 0.0
@@ -146,15 +146,17 @@ def step_one(state: np.ndarray, a_cmd: np.ndarray, packed: np.ndarray, dt: float
 
 def forecast_swing(states: np.ndarray, commands: np.ndarray, packed: np.ndarray, dt: float,
                    n_hold: int, n_steps: int, damping: float,
-                   stop_above: float = np.inf) -> np.ndarray:
+                   command_limit: float = np.inf, stop_above: float = np.inf) -> np.ndarray:
     """Largest swing angle (radians; inf where the cable goes slack) that each of the (N, 15)
     states reaches over ``n_steps`` RK4 steps of ``dt`` seconds in still air, when its (N, 3)
     commanded acceleration (ENU, m/s^2) is held for the first ``n_hold`` steps and
-    :func:`urban.shield.recovery_command` (with the command's climb, never a descent) flies
-    the rest. With
-    ``n_hold == n_steps`` it is the command held throughout. A forecast stops as soon as the
+    :func:`urban.shield.recovery_command` (with the command's climb, never a downward
+    acceleration; each axis clipped to +-``command_limit`` m/s^2, as the shield can command
+    it) flies the rest. With ``n_hold == n_steps`` it is the command held throughout. A
+    forecast stops as soon as the
     swing passes ``stop_above`` (radians), and then reports the swing reached so far (a value
     above ``stop_above``, not the forecast's maximum): enough to tell safe from unsafe."""
     return _forecast_swing(np.ascontiguousarray(states, dtype=float),
                            np.ascontiguousarray(commands, dtype=float), packed, float(dt),
-                           int(n_hold), int(n_steps), float(damping), float(stop_above))
+                           int(n_hold), int(n_steps), float(damping), float(command_limit),
+                           float(stop_above))

@@ -4,7 +4,7 @@ bound.
 Each control step the shield asks, for every robot, whether the load would stay under
 ``threshold`` (a margin under the task's bound, for noise, wind and model error) if the
 policy's command were flown for one control period and a swing-damping recovery law took over
-after it, for ``horizon`` seconds (the nominal model in still air, from the state the
+after it for ``horizon`` seconds (the nominal model in still air, from the state the
 observation describes). Where the answer is yes, the policy's command passes unchanged. Where
 it is no, the shield flies the first of a short list of blends from the policy's command
 towards the recovery command whose forecast stays under the threshold, or the recovery command
@@ -16,10 +16,11 @@ al., "Safe reinforcement learning via shielding", AAAI 2018.
 
 The recovery law (:func:`recovery_command`) is pure swing damping: the quadrotor accelerates
 after a load that swings away from it (a crane operator's move) and gravity restores the
-pendulum; vertically it keeps a climb but never descends, since falling slackens the pendulum
-and a climb stiffens it. (Holding the current cable angle's equilibrium instead, or part of
-it, was measured to let the swing grow through the acceleration lag.) The forecast is one
-compiled loop (:func:`urban.dynamics_jit.forecast_swing`).
+pendulum; vertically it keeps a climb but never accelerates downwards, since falling slackens
+the pendulum and a climb stiffens it; each axis stays within the policy's action range, as in
+the forecast. (Holding the current cable angle's equilibrium instead, or part of it, was
+measured to let the swing grow through the acceleration lag.) The forecast is one compiled
+loop (:func:`urban.dynamics_jit.forecast_swing`).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class ShieldConfig:
     """Shield settings (angles in radians, times in seconds)."""
 
     threshold: float = np.deg2rad(7.5)  # forecast swing that triggers the shield
-    horizon: float = 1.0  # forecast length: about half the pendulum's period
+    horizon: float = 1.0  # recovery flown after the command: about half the pendulum's period
     predict_dt: float = 0.025  # RK4 step of the forecast (two per 0.05 s control period)
     damping: float = 5.0  # 1/s, recovery gain on the load's velocity relative to the quadrotor
     blends: tuple[float, ...] = (0.75, 0.5, 0.25)  # shares of the policy's command to try
@@ -61,7 +62,7 @@ class SwingShield:
         c = self.config
         self._packed = pack(self.params)
         self._n_hold = max(1, int(round(self.task.control_dt / c.predict_dt)))
-        self._n_steps = max(self._n_hold, int(round(c.horizon / c.predict_dt)))
+        self._n_steps = self._n_hold + max(1, int(round(c.horizon / c.predict_dt)))
 
     @property
     def meta(self) -> dict:
@@ -74,7 +75,7 @@ class SwingShield:
         once past ``stop_above``: see :func:`urban.dynamics_jit.forecast_swing`)."""
         c = self.config
         return forecast_swing(states, commands, self._packed, c.predict_dt, self._n_hold,
-                              self._n_steps, c.damping, stop_above)
+                              self._n_steps, c.damping, self.task.action_scale, stop_above)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         scale, limit = self.task.action_scale, self.config.threshold
@@ -94,8 +95,8 @@ class SwingShield:
         whose forecast stays under ``limit``; the recovery command where none does. Blends
         are tried in order, each only for the robots still without a safe one."""
         scale = self.task.action_scale
-        recovery = np.clip(recovery_command(state, command[:, 2], self.params,
-                                            self.config.damping), -scale, scale)
+        recovery = recovery_command(state, command[:, 2], self.params, self.config.damping,
+                                    scale)
         chosen = recovery.copy()
         open_ = np.arange(len(state))
         for keep in self.config.blends:
@@ -113,13 +114,14 @@ class SwingShield:
 
 
 def recovery_command(state: np.ndarray, climb: np.ndarray, params: QuadLoadParams,
-                     damping: float) -> np.ndarray:
+                     damping: float, limit: float = np.inf) -> np.ndarray:
     """(B, 3) swing-damping accelerations (m/s^2, ENU) for (B, 15) states: horizontally
     ``damping`` (1/s) times the load's velocity relative to the quadrotor (the quadrotor
     follows a load that swings away, and the pendulum's own gravity restores it); vertically
-    ``climb`` (B,) where positive, else zero. The compiled forecast flies the same law."""
+    ``climb`` (B,) where positive, else zero; each axis clipped to +-``limit`` m/s^2. The
+    compiled forecast flies the same law."""
     q_dot = np.cross(state[:, 9:12], state[:, 6:9])
     out = np.empty((len(state), 3))
     out[:, 0:2] = damping * params.cable_length * q_dot[:, 0:2]
     out[:, 2] = np.maximum(climb, 0.0)
-    return out
+    return np.clip(out, -limit, limit)

@@ -47,23 +47,31 @@ def test_forecast_of_a_held_command_equals_the_batched_kernel():
 def test_forecast_flies_the_recovery_law_after_the_command():
     """The compiled forecast's recovery is the numpy :func:`recovery_command`, recomputed at
     every forecast step; and that law calms a swinging load."""
-    params, dt, damping = QuadLoadParams(), 0.025, 5.0
+    params, dt, damping, scale = QuadLoadParams(), 0.025, 5.0, 2.0
     states = swinging_states(16, 4, swing_deg=8.0)
+    states[:8, 9:12] *= 4.0  # fast swings: recovery commands past the action range
     commands = np.random.default_rng(5).uniform(-2, 2, (16, 3))
-    s, worst = states.copy(), swing_angle(states)
+    s, worst, clipped = states.copy(), swing_angle(states), 0
     for k in range(40):
-        cmd = commands if k < 2 else recovery_command(s, commands[:, 2], params, damping)
+        if k < 2:
+            cmd = commands
+        else:
+            cmd = recovery_command(s, commands[:, 2], params, damping, scale)
+            free = recovery_command(s, commands[:, 2], params, damping)
+            clipped += int(np.sum(np.abs(free) > scale))
+            assert np.all(np.abs(cmd) <= scale)
         s, _ = step(s, cmd, params, dt)
         worst = np.maximum(worst, swing_angle(s))
-    got = forecast_swing(states, commands, pack(params), dt, 2, 40, damping)
+    assert clipped > 0  # the clipping is exercised, in the forecast as in the numpy law
+    got = forecast_swing(states, commands, pack(params), dt, 2, 40, damping, scale)
     assert np.allclose(got, worst, atol=1e-10)
     limit = np.median(worst)  # cut short past a limit: same verdict, exact below it
-    cut = forecast_swing(states, commands, pack(params), dt, 2, 40, damping, limit)
+    cut = forecast_swing(states, commands, pack(params), dt, 2, 40, damping, scale, limit)
     assert np.array_equal(cut > limit, worst > limit)
     assert np.allclose(cut[worst <= limit], worst[worst <= limit], atol=1e-10)
     s = states.copy()
     for _ in range(120):  # 3 s of recovery alone
-        s, _ = step(s, recovery_command(s, np.zeros(16), params, damping), params, dt)
+        s, _ = step(s, recovery_command(s, np.zeros(16), params, damping, scale), params, dt)
     assert np.degrees(swing_angle(s)).max() < 1.0 < np.degrees(swing_angle(states)).max()
 
 
@@ -75,6 +83,16 @@ class Constant:
 
     def act(self, obs):
         return np.tile(self.action, (len(obs), 1))
+
+
+class Replay:
+    """A stand-in policy that gives row i of ``actions`` to robot i."""
+
+    def __init__(self, actions):
+        self.actions = np.asarray(actions, dtype=float)
+
+    def act(self, obs):
+        return self.actions.copy()
 
 
 def test_shield_passes_commands_with_a_safe_forecast_unchanged():
@@ -99,11 +117,37 @@ def test_shield_replaces_a_command_that_would_sling_the_load():
     assert shield.forecast(state, raw)[0] > config.threshold
     action = shield.act(obs)
     assert shield.interventions == 1
-    chosen = shield.forecast(state, action * 2.0)[0]
-    recovery = np.clip(recovery_command(state, raw[:, 2], params, config.damping), -2.0, 2.0)
-    calm = shield.forecast(state, recovery)[0]  # the action space bounds the recovery too
-    assert chosen < shield.forecast(state, raw)[0]
-    assert chosen <= max(config.threshold, calm) + 1e-12
+    assert shield.forecast(state, action * 2.0)[0] < shield.forecast(state, raw)[0]
+
+
+def test_shield_flies_the_first_safe_blend_or_else_the_recovery():
+    """On many swinging states with random commands: passed commands have a safe forecast;
+    a replaced one is the blend keeping the most of the command whose forecast is safe (every
+    blend keeping more is unsafe), or the recovery command when no blend is safe."""
+    params, config, task = QuadLoadParams(), ShieldConfig(), TaskConfig()
+    states = swinging_states(300, 9, swing_deg=8.0)
+    commands = np.random.default_rng(10).uniform(-1, 1, (300, 3))
+    shield = SwingShield(Replay(commands), params, task, config)
+    actions = shield.act(build_observation(states, np.zeros((300, 3))))
+    scale, limit = task.action_scale, config.threshold
+    raw, flown = commands * scale, actions * scale
+    passed = ~shield.last_interventions
+    assert passed.any() and shield.last_interventions.any()
+    assert np.array_equal(flown[passed], raw[passed])
+    assert np.all(shield.forecast(states[passed], raw[passed]) <= limit)
+    recovery = recovery_command(states, raw[:, 2], params, config.damping, scale)
+    kinds = set()
+    for i in np.flatnonzero(shield.last_interventions):
+        blends = [recovery[i] + k * (raw[i] - recovery[i]) for k in config.blends]
+        safe = [shield.forecast(states[i:i + 1], b[None])[0] <= limit for b in blends]
+        if any(safe):
+            first = safe.index(True)
+            assert np.allclose(flown[i], blends[first]), i
+            kinds.add("blend")
+        else:
+            assert np.allclose(flown[i], recovery[i]), i
+            kinds.add("recovery")
+    assert kinds == {"blend", "recovery"}  # both branches are exercised
 
 
 def test_shield_keeps_even_the_naive_pd_controller_under_the_bound():
