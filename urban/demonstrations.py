@@ -125,7 +125,7 @@ def collect_shield_corrections(policy, tasks: int, task: TaskConfig, seed: int,
     rows: dict[str, list] = {"obs": [], "label": [], "intervened": []}
     while not done.all():
         label = shield.act(obs)
-        flown = np.asarray(policy.act(obs), dtype=float)
+        flown = shield.last_policy_actions.copy()  # what the policy alone flies
         live = ~done
         rows["obs"].append(obs[live])
         rows["label"].append(label[live])

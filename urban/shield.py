@@ -57,6 +57,7 @@ class SwingShield:
     steps: int = 0  # robot-steps seen
     interventions: int = 0  # robot-steps whose command the shield replaced
     last_interventions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    last_policy_actions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         c = self.config
@@ -79,7 +80,8 @@ class SwingShield:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         scale, limit = self.task.action_scale, self.config.threshold
-        command = np.asarray(self.policy.act(obs), dtype=float) * scale
+        self.last_policy_actions = np.asarray(self.policy.act(obs), dtype=float)
+        command = self.last_policy_actions * scale
         state = state_from_observation(obs)
         risky = np.flatnonzero(self.forecast(state, command, limit) > limit)
         self.steps += len(command)
