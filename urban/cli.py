@@ -203,22 +203,19 @@ def run_eval(args: argparse.Namespace) -> int:
     for name in names:
         if name in ("rl", "rl-net"):
             from urban.policy import DEFAULT_POLICY, TorchPolicy
-            from urban.shield import SwingShield
 
             controller = TorchPolicy.load(args.policy or DEFAULT_POLICY)
             controller.name = name
-            if name == "rl":
-                controller = SwingShield(controller, params, task)
         elif name in ("pd", "pd+shield"):
-            from urban.shield import SwingShield
-
             controller = PDController(a_max=task.action_scale)
-            if name == "pd+shield":
-                controller = SwingShield(controller, params, task, name=name)
         else:
             from urban.trajopt import TrajectoryTracker
 
             controller = TrajectoryTracker(args.tasks, params, task)
+        if name in ("rl", "pd+shield"):  # these fly behind the swing shield
+            from urban.shield import SwingShield
+
+            controller = SwingShield(controller, params, task, name=name)
         print(f"flying {args.tasks} tasks with {name} ...", flush=True)
         result = fly(controller, offsets, args.seed + 1, task, params)
         if name == "mpc":

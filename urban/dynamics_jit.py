@@ -153,9 +153,9 @@ def forecast_swing(states: np.ndarray, commands: np.ndarray, packed: np.ndarray,
     :func:`urban.shield.recovery_command` (with the command's climb, never a downward
     acceleration; each axis clipped to +-``command_limit`` m/s^2, as the shield can command
     it) flies the rest. With ``n_hold == n_steps`` it is the command held throughout. A
-    forecast stops as soon as the
-    swing passes ``stop_above`` (radians), and then reports the swing reached so far (a value
-    above ``stop_above``, not the forecast's maximum): enough to tell safe from unsafe."""
+    forecast stops as soon as the swing passes ``stop_above`` (radians), and then reports the
+    swing reached so far (a value above ``stop_above``, not the forecast's maximum): enough to
+    tell safe from unsafe."""
     return _forecast_swing(np.ascontiguousarray(states, dtype=float),
                            np.ascontiguousarray(commands, dtype=float), packed, float(dt),
                            int(n_hold), int(n_steps), float(damping), float(command_limit),

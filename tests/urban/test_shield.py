@@ -75,28 +75,19 @@ def test_forecast_flies_the_recovery_law_after_the_command():
     assert np.degrees(swing_angle(s)).max() < 1.0 < np.degrees(swing_angle(states)).max()
 
 
-class Constant:
-    """A stand-in policy that always asks for the same normalised command."""
-
-    def __init__(self, action):
-        self.action = np.asarray(action, dtype=float)
-
-    def act(self, obs):
-        return np.tile(self.action, (len(obs), 1))
-
-
-class Replay:
-    """A stand-in policy that gives row i of ``actions`` to robot i."""
+class Fixed:
+    """A stand-in policy that asks for fixed normalised commands: one (3,) command for every
+    robot, or row i of a (B, 3) array for robot i."""
 
     def __init__(self, actions):
         self.actions = np.asarray(actions, dtype=float)
 
     def act(self, obs):
-        return self.actions.copy()
+        return np.broadcast_to(self.actions, (len(obs), 3)).copy()
 
 
 def test_shield_passes_commands_with_a_safe_forecast_unchanged():
-    shield = SwingShield(Constant([0.1, -0.05, 0.0]))
+    shield = SwingShield(Fixed([0.1, -0.05, 0.0]))
     obs = build_observation(hover_state(4), np.zeros((4, 3)))
     assert np.array_equal(shield.act(obs), np.tile([0.1, -0.05, 0.0], (4, 1)))
     assert shield.steps == 4 and shield.interventions == 0
@@ -112,7 +103,7 @@ def test_shield_replaces_a_command_that_would_sling_the_load():
     state[0, 6:9] = [np.sin(tilt), 0.0, -np.cos(tilt)]
     state[0, 9:12] = [0.0, -0.4, 0.0]  # omega about -y: the load swings further towards +x
     obs = build_observation(state, np.zeros((1, 3)))
-    shield = SwingShield(Constant([-1.0, 0.0, -1.0]), params, config=config)
+    shield = SwingShield(Fixed([-1.0, 0.0, -1.0]), params, config=config)
     raw = np.array([[-2.0, 0.0, -2.0]])
     assert shield.forecast(state, raw)[0] > config.threshold
     action = shield.act(obs)
@@ -127,7 +118,7 @@ def test_shield_flies_the_first_safe_blend_or_else_the_recovery():
     params, config, task = QuadLoadParams(), ShieldConfig(), TaskConfig()
     states = swinging_states(300, 9, swing_deg=8.0)
     commands = np.random.default_rng(10).uniform(-1, 1, (300, 3))
-    shield = SwingShield(Replay(commands), params, task, config)
+    shield = SwingShield(Fixed(commands), params, task, config)
     actions = shield.act(build_observation(states, np.zeros((300, 3))))
     scale, limit = task.action_scale, config.threshold
     raw, flown = commands * scale, actions * scale
