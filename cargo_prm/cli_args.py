@@ -65,3 +65,17 @@ def vector(dim: int, what: str = "X,Y"):
 
     parse.__name__ = what
     return parse
+
+
+def add_quiet_argument(parser: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress bar or progress lines (results are still printed)."""
+    parser.add_argument("--quiet", action="store_true",
+                        help="show no progress (bar on a terminal, else a line every 5 s); "
+                             "results are still printed")
+
+
+def progress_of(args: argparse.Namespace):
+    """The :class:`cargo_prm.progress.Progress` a command's ``--quiet`` asks for."""
+    from cargo_prm.progress import Progress
+
+    return Progress(quiet=bool(getattr(args, "quiet", False)))

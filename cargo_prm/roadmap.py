@@ -30,6 +30,7 @@ from scipy.spatial import cKDTree
 from cargo_prm.atomic import atomic_write
 from cargo_prm.errors import InputError, RoadmapFileError
 from cargo_prm.local_planner import LocalPlanner
+from cargo_prm.progress import Progress, Task, resolve
 from cargo_prm.space import Space
 
 FORMAT_NAME = "cargo_prm.roadmap"
@@ -61,12 +62,20 @@ class RoadmapParams:
 
 
 def sample_free(
-    space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator, max_rounds: int = 200
+    space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator, max_rounds: int = 200,
+    progress: Progress | None = None,
 ) -> np.ndarray:
     """Draw ``n`` configurations uniformly from the free part of ``space``; returns (n, d).
 
     Rejection sampling in vectorised rounds whose size adapts to the free fraction seen so far.
+    ``progress`` reports the free nodes found (one update per round).
     """
+    with resolve(progress).task("sampling free nodes", total=n, unit="nodes") as task:
+        return _sample_free(space, planner, n, rng, max_rounds, task)
+
+
+def _sample_free(space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator,
+                 max_rounds: int, task: Task) -> np.ndarray:
     out: list[np.ndarray] = []
     have = 0
     drawn = kept = 0
@@ -82,6 +91,7 @@ def sample_free(
         take = free[:need]
         out.append(take)
         have += len(take)
+        task.update(len(take))
     if have < n:
         raise InputError(
             f"could only sample {have} of {n} free configurations: the map is (almost) fully "
@@ -144,6 +154,7 @@ class Roadmap:
         k: int | None = None,
         seed: int = 0,
         meta: dict | None = None,
+        progress: Progress | None = None,
     ) -> Roadmap:
         """Sample ``n_nodes`` free nodes and connect them through ``planner``.
 
@@ -156,6 +167,8 @@ class Roadmap:
             k: try only each node's ``k`` nearest neighbours (within ``connection_distance`` if
                 both are given).
             seed: the node sampler's seed; the same seed gives the same roadmap.
+            meta: JSON-able description saved in the file's header.
+            progress: reports sampling and edge validation (nothing when None).
         """
         if n_nodes < 1:
             raise InputError(f"the number of nodes must be at least 1, got {n_nodes}")
@@ -166,30 +179,34 @@ class Roadmap:
         )
         roadmap = cls.empty(space, planner, params)
         roadmap.meta = dict(meta or {})
-        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed))
+        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed), progress=progress)
         return roadmap
 
     def add_nodes(
-        self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None
+        self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None,
+        progress: Progress | None = None,
     ) -> np.ndarray:
         """Sample ``n`` more free nodes and connect them to the roadmap; returns their indices.
 
         Without ``rng`` the sampler is seeded from the roadmap's seed and current size, so the
-        same sequence of calls always gives the same roadmap.
+        same sequence of calls always gives the same roadmap. ``progress`` reports sampling and
+        edge validation.
         """
         self._check_planner(planner)
         if rng is None:
             rng = np.random.default_rng([self.params.seed, len(self.nodes)])
         t0 = time.perf_counter()
-        new = sample_free(self.space, planner, n, rng)
+        new = sample_free(self.space, planner, n, rng, progress=progress)
         t1 = time.perf_counter()
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
-        pairs = self._candidate_pairs(first_new)
+        with resolve(progress).task("finding candidate pairs", unit="pairs") as task:
+            pairs = self._candidate_pairs(first_new)
+            task.update(len(pairs))
         t2 = time.perf_counter()
         if not planner.symmetric:
             pairs = np.concatenate([pairs, pairs[:, ::-1]], axis=0)
-        ok, cost, rate = self._validate(planner, pairs)
+        ok, cost, rate = self._validate(planner, pairs, progress)
         t3 = time.perf_counter()
         self.edges = np.concatenate([self.edges, pairs[ok]], axis=0)
         self.cost = np.concatenate([self.cost, cost[ok]])
@@ -244,16 +261,20 @@ class Roadmap:
         return np.stack([key // n, key % n], axis=1)
 
     def _validate(
-        self, planner: LocalPlanner, pairs: np.ndarray
+        self, planner: LocalPlanner, pairs: np.ndarray, progress: Progress | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         m = len(pairs)
         ok = np.zeros(m, dtype=bool)
         cost = np.zeros(m)
         rate = np.zeros(m)
-        for lo in range(0, m, EDGE_BATCH):
-            sl = slice(lo, min(lo + EDGE_BATCH, m))
-            batch = planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
-            ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate
+        kept = 0
+        with resolve(progress).task("validating edges", total=m, unit="edges") as task:
+            for lo in range(0, m, EDGE_BATCH):
+                sl = slice(lo, min(lo + EDGE_BATCH, m))
+                batch = planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
+                ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate
+                kept += int(np.count_nonzero(batch.ok))
+                task.update(sl.stop - sl.start, note=f"{kept:,} kept")
         return ok, cost, rate
 
     def _check_planner(self, planner: LocalPlanner) -> None:

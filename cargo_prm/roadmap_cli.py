@@ -20,6 +20,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_map_arguments(build)
     add_roadmap_arguments(build)
     build.add_argument("--out", type=Path, required=True, help="roadmap file to write (.npz)")
+    from cargo_prm.cli_args import add_quiet_argument
+
+    add_quiet_argument(build)
     build.set_defaults(handler=run_build)
     info = sub.add_parser("info", help="describe a roadmap file",
                           description="Print a roadmap file's header and graph statistics.")
@@ -29,18 +32,23 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run_build(args: argparse.Namespace) -> int:
+    from cargo_prm.cli_args import progress_of
     from cargo_prm.errors import InputError
     from cargo_prm.roadmap import Roadmap
-    from indoor.cli import connection_of
+    from indoor.cli import connection_of, rule_text
     from indoor.world import IndoorWorld
 
     if args.out.suffix.lower() != ".npz":
         raise InputError(f"roadmap file {args.out} must end in .npz")
     world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
     distance, k = connection_of(args)
+    print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
+          f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)")
+    print(f"settings  {args.nodes} nodes, {rule_text(distance, k)}, seed {args.seed}; "
+          "building ...", flush=True)
     t0 = time.perf_counter()
     roadmap = Roadmap.build(world.space, world.planner, args.nodes, connection_distance=distance,
-                            k=k, seed=args.seed, meta=world.meta())
+                            k=k, seed=args.seed, meta=world.meta(), progress=progress_of(args))
     elapsed = time.perf_counter() - t0
     roadmap.save(args.out)
     print(f"built {roadmap.n_nodes} nodes, {roadmap.n_edges} edges in {elapsed * 1e3:.1f} ms; "

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from cargo_prm.cli_args import (
+    add_quiet_argument,
     non_negative_float,
     non_negative_int,
     positive_float,
@@ -57,7 +58,16 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--smooth", action="store_true", help="shortcut-smooth the path")
     plan.add_argument("--out", type=Path, help="write the path (.csv or .json)")
     plan.add_argument("--plot", type=Path, help="write a picture of map, roadmap and path (.png)")
+    add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
+
+
+def rule_text(distance: float | None, k: int | None) -> str:
+    """The connection rule in words: ``k=10`` or ``connection distance 3 m``."""
+    if k is not None:
+        return f"k={k}" + (f" within {distance:g} m" if distance not in (None, float("inf"))
+                           else "")
+    return f"connection distance {distance:g} m"
 
 
 def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
@@ -69,6 +79,7 @@ def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
 def run_plan(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from cargo_prm.cli_args import progress_of
     from cargo_prm.path_io import write_path
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
@@ -82,9 +93,12 @@ def run_plan(args: argparse.Namespace) -> int:
     start = np.asarray(DEFAULT_START if args.start is None else args.start, dtype=float)
     goal = np.asarray(DEFAULT_GOAL if args.goal is None else args.goal, dtype=float)
 
+    progress = progress_of(args)
     t0 = time.perf_counter()
     world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
     t_map = time.perf_counter() - t0
+    print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
+          f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)", flush=True)
     planner = world.planner
     if args.roadmap is not None and args.roadmap.exists():
         roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
@@ -92,26 +106,25 @@ def run_plan(args: argparse.Namespace) -> int:
         t_build = 0.0
     else:
         distance, k = connection_of(args)
+        print(f"settings  {args.nodes} nodes, {rule_text(distance, k)}, seed {args.seed}; "
+              f"building ...", flush=True)
         t1 = time.perf_counter()
         roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
-                                k=k, seed=args.seed, meta=world.meta())
+                                k=k, seed=args.seed, meta=world.meta(), progress=progress)
         t_build = time.perf_counter() - t1
         origin = "built"
         if args.roadmap is not None:
             roadmap.save(args.roadmap)
             origin += f", saved to {args.roadmap}"
+    info = roadmap.summary()
+    rule = rule_text(info["connection_distance"], info["k"])
+    print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
+          f"components, {rule} ({origin})", flush=True)
     t2 = time.perf_counter()
     try:
         path = query(roadmap, planner, start, goal, smooth=args.smooth)
     finally:
         t_query = time.perf_counter() - t2
-        info = roadmap.summary()
-        rule = (f"k={info['k']}" if info["k"] is not None
-                else f"connection distance {info['connection_distance']:g} m")
-        print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
-              f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)")
-        print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-              f"components, {rule} ({origin})")
         print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
               f"query {t_query * 1e3:.1f} ms")
     print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from cargo_prm.cli_args import (
+    add_quiet_argument,
     non_negative_float,
     non_negative_int,
     positive_float,
@@ -51,7 +52,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     rule.add_argument("--k", type=positive_int, help="connect k nearest neighbours instead")
     plan.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
                       help="allowed height above ground, metres (default 10,120)")
-    plan.add_argument("--seed", type=non_negative_int, default=0)
+    plan.add_argument("--seed", type=non_negative_int, default=0,
+                      help="seed of the roadmap's node sampler (default 0)")
     plan.add_argument("--roadmap", type=Path,
                       help="roadmap file: loaded if it exists, otherwise built and saved there")
     plan.add_argument("--no-smooth", dest="smooth", action="store_false",
@@ -62,6 +64,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                       help="land at the goal or return to launch (default land)")
     plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, .geojson")
     plan.add_argument("--plot", type=Path, help="picture of the plan (.png)")
+    add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
 
     ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
@@ -72,18 +75,22 @@ def register(parser: argparse.ArgumentParser) -> None:
                     help="rl: the learned policy behind its swing shield (urban/shield.py); "
                     "rl-net: the policy network alone; pd+shield: the naive PD behind the "
                     "same shield; all: every one of them")
-    ev.add_argument("--tasks", type=positive_int, default=1000)
-    ev.add_argument("--seed", type=non_negative_int, default=0)
+    ev.add_argument("--tasks", type=positive_int, default=1000,
+                    help="number of random point-to-point flights per controller (default 1000)")
+    ev.add_argument("--seed", type=non_negative_int, default=0,
+                    help="seed of the task goals; the noise and wind use seed + 1 (default 0)")
     ev.add_argument("--policy", type=Path,
                     help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
     ev.add_argument("--no-noise", action="store_true", help="fly without noise and wind")
     ev.add_argument("--plot", type=Path, default=Path("controller_flight.png"),
-                    help="picture of a typical flight (.png)")
+                    help="picture of a typical flight (.png; default controller_flight.png)")
     ev.add_argument("--json", type=Path, help="also write the table as JSON")
+    add_quiet_argument(ev)
     ev.set_defaults(handler=run_eval)
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    from cargo_prm.cli_args import progress_of
     from cargo_prm.missions import mission_from_enu_path, write_mission
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
@@ -95,34 +102,37 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise InputError(f"plot output {args.plot} must end in .png")
     band = AltitudeBand(*args.alt_band) if args.alt_band is not None else AltitudeBand()
+    progress = progress_of(args)
     t0 = time.perf_counter()
     world = UrbanWorld.load(args.scene, band)
     t_scene = time.perf_counter() - t0
+    print(f"scene     {world.scene.name}: {len(world.scene.faces)} triangles, origin "
+          f"{world.scene.origin[0]:.5f}, {world.scene.origin[1]:.5f}, band "
+          f"{band.min_height:g}-{band.max_height:g} m", flush=True)
     start, goal = _endpoints(args, world)
     _check_endpoint(world, start, "start")
     _check_endpoint(world, goal, "goal")
+    print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
     planner = world.planner
     if args.roadmap is not None and args.roadmap.exists():
         roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
         origin, t_build = f"loaded from {args.roadmap}", 0.0
     else:
         distance = None if args.k else (args.connection_distance or DEFAULT_CONNECTION_DISTANCE)
+        print(f"settings  {args.nodes} nodes, {_rule(distance, args.k)}, seed {args.seed}; "
+              "building ...", flush=True)
         t1 = time.perf_counter()
         roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
-                                k=args.k, seed=args.seed, meta=world.meta())
+                                k=args.k, seed=args.seed, meta=world.meta(), progress=progress)
         t_build = time.perf_counter() - t1
         origin = "built"
         if args.roadmap is not None:
             roadmap.save(args.roadmap)
             origin += f", saved to {args.roadmap}"
     info = roadmap.summary()
-    rule = (f"k={info['k']}" if info["k"] is not None
-            else f"connection distance {info['connection_distance']:g} m")
-    print(f"scene     {world.scene.name}: {len(world.scene.faces)} triangles, origin "
-          f"{world.scene.origin[0]:.5f}, {world.scene.origin[1]:.5f}, band "
-          f"{band.min_height:g}-{band.max_height:g} m")
+    rule = _rule(info["connection_distance"], info["k"])
     print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-          f"components, {rule} ({origin})")
+          f"components, {rule} ({origin})", flush=True)
     t2 = time.perf_counter()
     try:
         path = query(roadmap, planner, start, goal, smooth=args.smooth)
@@ -145,6 +155,18 @@ def run_plan(args: argparse.Namespace) -> int:
                               f"{path.length:.0f} m")
         print(f"wrote     {args.plot}")
     return 0
+
+
+def _enu(point: np.ndarray) -> str:
+    return ", ".join(f"{v:.1f}" for v in point)
+
+
+def _rule(distance: float | None, k: int | None) -> str:
+    """The connection rule in words: ``k=10`` or ``connection distance 100 m``."""
+    if k is not None:
+        bounded = distance is not None and np.isfinite(distance)
+        return f"k={k}" + (f" within {distance:g} m" if bounded else "")
+    return f"connection distance {distance:g} m"
 
 
 def _endpoints(args: argparse.Namespace, world) -> tuple[np.ndarray, np.ndarray]:
@@ -187,6 +209,7 @@ def run_eval(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from cargo_prm.atomic import write_text_atomic
+    from cargo_prm.cli_args import progress_of
     from urban.controllers import PDController
     from urban.dynamics import QuadLoadParams
     from urban.evaluation import fly, plot_flights
@@ -199,6 +222,7 @@ def run_eval(args: argparse.Namespace) -> int:
     offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
                                                          np.random.default_rng(args.seed))
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    progress = progress_of(args)
     results, optimum = [], None
     for name in names:
         if name in ("rl", "rl-net"):
@@ -217,7 +241,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
             controller = SwingShield(controller, params, task, name=name)
         print(f"flying {args.tasks} tasks with {name} ...", flush=True)
-        result = fly(controller, offsets, args.seed + 1, task, params)
+        result = fly(controller, offsets, args.seed + 1, task, params, progress=progress)
         if name == "mpc":
             optimum = np.array([tr.duration for tr in controller.trajectories])
         results.append(result)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cargo_prm.progress import Progress, resolve
 from urban.dynamics import QuadLoadParams
 from urban.swingfree import SwingFreeSim, TaskConfig
 
@@ -49,18 +50,25 @@ class ControllerResult:
 
 
 def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
-        params: QuadLoadParams) -> ControllerResult:
-    """Fly every task in ``offsets`` (n, 3) with ``controller`` from rest at the origin."""
+        params: QuadLoadParams, progress: Progress | None = None) -> ControllerResult:
+    """Fly every task in ``offsets`` (n, 3) with ``controller`` from rest at the origin.
+
+    ``progress`` reports a planning controller's solves and the flights as they end (with the
+    simulated time, s).
+    """
     n = len(offsets)
     sim = SwingFreeSim(n, params, task)
     rng = np.random.default_rng(seed)
     obs = sim.reset(np.zeros((n, 3)), offsets, rng)
     solve_s = None
     if hasattr(controller, "reset"):
-        try:
-            controller.reset(np.arange(n), offsets)
-        except TypeError:
-            controller.reset()
+        if hasattr(controller, "solve_times"):  # a planner: one solve per task, reported
+            controller.reset(np.arange(n), offsets, progress=progress)
+        else:
+            try:
+                controller.reset(np.arange(n), offsets)
+            except TypeError:
+                controller.reset()
     if getattr(controller, "solve_times", None):
         solve_s = float(np.mean(controller.solve_times))
     done = np.zeros(n, dtype=bool)
@@ -73,6 +81,7 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
     act_time, calls = 0.0, 0
     shielded = hasattr(controller, "last_interventions")
     replaced, flying = 0, 0
+    flights = resolve(progress).task(f"{controller.name}: flying", total=n, unit="flights")
     while not done.all():
         t0 = time.perf_counter()
         actions = controller.act(obs)
@@ -90,10 +99,14 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
         violation |= new_bad
         t_goal[new_ok] = sim.t[new_ok]
         residual[new_ok] = sim.residual_swing()[new_ok]
-        done |= new_ok | new_bad | (trunc & live)
+        finished = new_ok | new_bad | (trunc & live)
+        done |= finished
+        flights.update(int(np.count_nonzero(finished)),
+                       note=f"simulated {float(sim.t.max()):.1f} s")
         if not done[0] or not history:
             history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
                             float(sim.residual_swing()[0])))
+    flights.close()
     single = _single_robot_step_time(controller, obs[:1])
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
                             single, act_time / max(calls, 1), np.asarray(history), solve_s,

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from cargo_prm.progress import Progress, resolve
 from urban.dynamics import QuadLoadParams
 from urban.swingfree import POS_SCALE, RATE_SCALE, VEL_SCALE, TaskConfig
 
@@ -181,13 +182,19 @@ class TrajectoryTracker:
         self.time = np.zeros(batch)
         self.solve_times: list[float] = []
 
-    def reset(self, index: np.ndarray | None = None, offsets: np.ndarray | None = None) -> None:
+    def reset(self, index: np.ndarray | None = None, offsets: np.ndarray | None = None,
+              progress: Progress | None = None) -> None:
+        """Solve a trajectory for each task ``index[i]`` to ``offsets[i]`` (m, ENU);
+        ``progress`` reports the solves."""
         index = np.arange(len(self.trajectories)) if index is None else np.asarray(index)
-        for i, offset in zip(index, offsets, strict=True):
-            traj = self.optimizer.solve(offset)
-            self.trajectories[i] = traj
-            self.solve_times.append(traj.solve_s)
-            self.time[i] = 0.0
+        with resolve(progress).task(f"{self.name}: solving trajectories", total=len(index),
+                                    unit="solves") as task:
+            for i, offset in zip(index, offsets, strict=True):
+                traj = self.optimizer.solve(offset)
+                self.trajectories[i] = traj
+                self.solve_times.append(traj.solve_s)
+                self.time[i] = 0.0
+                task.update(1)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         rel = obs[:, 0:3] * POS_SCALE
