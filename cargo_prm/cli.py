@@ -7,9 +7,12 @@ line and exit with their code (2 bad input, 1 no path); they never show a traceb
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 
 from cargo_prm.cli_args import OneLineParser
 from cargo_prm.errors import CargoPrmError
@@ -40,6 +43,29 @@ def build_parser(argv: list[str]) -> OneLineParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so temporary and staged files are removed."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def sigterm_unwinds():
+    """While inside, SIGTERM raises :class:`Terminated` in the main thread (instead of killing
+    the process outright), so ``finally`` blocks and atomic writes clean up; the previous
+    handler is restored afterwards. Does nothing outside the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv)
@@ -49,13 +75,18 @@ def main(argv: list[str] | None = None) -> int:
         parser.parse_args([*argv, "--help"])
         return 2
     try:
-        return int(handler(args) or 0)
+        with sigterm_unwinds():
+            return int(handler(args) or 0)
     except CargoPrmError as exc:
         print(f"cargo-prm: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("cargo-prm: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("cargo-prm: terminated (SIGTERM); no output was left half-written",
+              file=sys.stderr)
+        return 143
     except Exception as exc:  # a bug, not bad input: one line unless debugging
         if os.environ.get("CARGO_PRM_DEBUG"):
             raise

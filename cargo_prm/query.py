@@ -57,23 +57,23 @@ class Path:
         return int(len(self.waypoints))
 
 
-def _check_endpoints(roadmap: Roadmap, planner: LocalPlanner, start: np.ndarray,
-                     goal: np.ndarray) -> None:
-    """Start and goal must be finite, inside the space and collision-free (one batched check)."""
-    dim = roadmap.space.dim
+def check_endpoints(space, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray) -> None:
+    """Start and goal must be finite, inside ``space`` and collision-free (one batched check);
+    raises :class:`InputError` saying which is not. Commands call it before building."""
+    dim = space.dim
     pair = (("start", start), ("goal", goal))
     for name, point in pair:
         if point.shape != (dim,) or not np.all(np.isfinite(point)):
             coords = ", ".join(f"{v:g}" for v in point)
             raise InputError(f"{name} must be {dim} finite numbers, got ({coords})")
     both = np.stack([start, goal])
-    inside = roadmap.space.contains(both)
+    inside = space.contains(both)
     free = planner.checker.points_free(both) if inside.all() else inside
     for (name, point), is_inside, is_free in zip(pair, inside, free, strict=True):
         coords = ", ".join(f"{v:g}" for v in point)
         if not is_inside:
-            lo = ", ".join(f"{v:g}" for v in roadmap.space.low)
-            hi = ", ".join(f"{v:g}" for v in roadmap.space.high)
+            lo = ", ".join(f"{v:g}" for v in space.low)
+            hi = ", ".join(f"{v:g}" for v in space.high)
             raise InputError(f"{name} ({coords}) is outside the map, which spans ({lo}) to ({hi})")
         if not is_free:
             raise InputError(
@@ -144,7 +144,7 @@ def query(
     roadmap._check_planner(planner)
     start = np.asarray(start, dtype=float).reshape(-1)
     goal = np.asarray(goal, dtype=float).reshape(-1)
-    _check_endpoints(roadmap, planner, start, goal)
+    check_endpoints(roadmap.space, planner, start, goal)
 
     n = roadmap.n_nodes
     s = n

@@ -30,12 +30,17 @@ from scipy.spatial import cKDTree
 from cargo_prm.atomic import atomic_write
 from cargo_prm.errors import InputError, RoadmapFileError
 from cargo_prm.local_planner import LocalPlanner
+from cargo_prm.memory import available_bytes, check_fits
 from cargo_prm.progress import Progress, Task, resolve
 from cargo_prm.space import Space
 
 FORMAT_NAME = "cargo_prm.roadmap"
 FORMAT_VERSION = 1
 EDGE_BATCH = 65_536  # candidate edges handed to the planner per call (bounds peak memory)
+# Peak bytes per node and per candidate pair during a build, measured with tools/bench_prm.py's
+# office case (peak RSS over the arrays' count, rounded up): see estimate_build_bytes.
+BYTES_PER_NODE_DIM = 64
+BYTES_PER_PAIR = 160
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,7 @@ class Roadmap:
         seed: int = 0,
         meta: dict | None = None,
         progress: Progress | None = None,
+        memory_limit: float | None = None,
     ) -> Roadmap:
         """Sample ``n_nodes`` free nodes and connect them through ``planner``.
 
@@ -169,6 +175,8 @@ class Roadmap:
             seed: the node sampler's seed; the same seed gives the same roadmap.
             meta: JSON-able description saved in the file's header.
             progress: reports sampling and edge validation (nothing when None).
+            memory_limit: bytes the build may use (default: the memory available now); a
+                build estimated to need more is refused before it allocates (InputError).
         """
         if n_nodes < 1:
             raise InputError(f"the number of nodes must be at least 1, got {n_nodes}")
@@ -179,28 +187,39 @@ class Roadmap:
         )
         roadmap = cls.empty(space, planner, params)
         roadmap.meta = dict(meta or {})
-        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed), progress=progress)
+        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed), progress=progress,
+                          memory_limit=memory_limit)
         return roadmap
 
     def add_nodes(
         self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None,
-        progress: Progress | None = None,
+        progress: Progress | None = None, memory_limit: float | None = None,
     ) -> np.ndarray:
         """Sample ``n`` more free nodes and connect them to the roadmap; returns their indices.
 
         Without ``rng`` the sampler is seeded from the roadmap's seed and current size, so the
         same sequence of calls always gives the same roadmap. ``progress`` reports sampling and
-        edge validation.
+        edge validation. A build estimated to need more than ``memory_limit`` bytes (default:
+        the memory available) is refused with the estimate before the big arrays exist: once
+        from the node count (before sampling), once from the counted candidate pairs.
         """
         self._check_planner(planner)
         if rng is None:
             rng = np.random.default_rng([self.params.seed, len(self.nodes)])
+        limit = available_bytes() if memory_limit is None else memory_limit
+        total_nodes = len(self.nodes) + n
+        check_fits(self.estimate_build_bytes(total_nodes, 0), self._what(total_nodes),
+                   "use fewer --nodes", limit)
         t0 = time.perf_counter()
         new = sample_free(self.space, planner, n, rng, progress=progress)
         t1 = time.perf_counter()
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
         with resolve(progress).task("finding candidate pairs", unit="pairs") as task:
+            n_pairs = self.count_candidates(first_new)
+            check_fits(self.estimate_build_bytes(total_nodes, n_pairs),
+                       f"{self._what(total_nodes)}: {n_pairs:,} candidate edges,",
+                       "use fewer --nodes, a shorter --connection-distance or --k", limit)
             pairs = self._candidate_pairs(first_new)
             task.update(len(pairs))
         t2 = time.perf_counter()
@@ -221,6 +240,41 @@ class Roadmap:
             "accepted": int(ok.sum()),
         }
         return np.arange(first_new, len(self.nodes))
+
+    def _what(self, n_nodes: int) -> str:
+        p = self.params
+        rule = []
+        if p.k is not None:
+            rule.append(f"k={p.k}")
+        if math.isfinite(p.connection_distance):
+            rule.append(f"connection distance {p.connection_distance:g}")
+        return f"a roadmap of {n_nodes:,} nodes with {' and '.join(rule) or 'every pair tried'}"
+
+    def estimate_build_bytes(self, n_nodes: int, n_pairs: int) -> float:
+        """Peak bytes of a build with ``n_nodes`` nodes and ``n_pairs`` candidate pairs (all
+        nodes and their KD-tree, the pair arrays while they are de-duplicated, the verdicts, the
+        kept edges and the sparse graph of the first query)."""
+        d = self.space.dim
+        return float(n_nodes) * (d + 1) * BYTES_PER_NODE_DIM + float(n_pairs) * BYTES_PER_PAIR
+
+    def count_candidates(self, first_new: int) -> int:
+        """How many candidate pairs :meth:`_candidate_pairs` will return at most (counted on
+        KD-trees without listing them; for ``k`` nearest, the bound ``k`` per new node)."""
+        r = self.params.connection_distance
+        pts = self.space.scaled(self.nodes)
+        n = len(pts)
+        n_new = n - first_new
+        if n < 2:
+            return 0
+        if self.params.k is not None:
+            return n_new * min(self.params.k, n - 1)
+        if not math.isfinite(r):
+            return n_new * (n_new - 1) // 2 + n_new * first_new
+        new_tree = cKDTree(pts[first_new:])
+        within = (int(new_tree.count_neighbors(new_tree, r)) - n_new) // 2
+        if first_new > 0:
+            within += int(cKDTree(pts[:first_new]).count_neighbors(new_tree, r))
+        return within
 
     def _candidate_pairs(self, first_new: int) -> np.ndarray:
         """Unordered candidate pairs (i < j) with at least one node index >= ``first_new``."""

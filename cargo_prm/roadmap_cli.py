@@ -19,7 +19,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     add_map_arguments(build)
     add_roadmap_arguments(build)
-    build.add_argument("--out", type=Path, required=True, help="roadmap file to write (.npz)")
+    build.add_argument("--out", type=Path, required=True,
+                       help="roadmap file to write (.npz; required)")
     from cargo_prm.cli_args import add_quiet_argument
 
     add_quiet_argument(build)
@@ -34,23 +35,28 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run_build(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
     from cargo_prm.errors import InputError
+    from cargo_prm.outputs import OutputFiles
     from cargo_prm.roadmap import Roadmap
-    from indoor.cli import connection_of, rule_text
+    from indoor.cli import DEFAULT_NODES, connection_of, rule_text, warn
     from indoor.world import IndoorWorld
 
     if args.out.suffix.lower() != ".npz":
         raise InputError(f"roadmap file {args.out} must end in .npz")
-    world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
+    outputs = OutputFiles(out=args.out)  # checked before the work
+    world = IndoorWorld.load(args.map, args.robot_radius, args.resolution, warn=warn)
     distance, k = connection_of(args)
+    nodes, seed = args.nodes or DEFAULT_NODES, args.seed or 0
     print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
           f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)")
-    print(f"settings  {args.nodes} nodes, {rule_text(distance, k)}, seed {args.seed}; "
+    print(f"settings  {nodes} nodes, {rule_text(distance, k)}, seed {seed}; "
           "building ...", flush=True)
-    t0 = time.perf_counter()
-    roadmap = Roadmap.build(world.space, world.planner, args.nodes, connection_distance=distance,
-                            k=k, seed=args.seed, meta=world.meta(), progress=progress_of(args))
-    elapsed = time.perf_counter() - t0
-    roadmap.save(args.out)
+    with outputs:
+        t0 = time.perf_counter()
+        roadmap = Roadmap.build(world.space, world.planner, nodes, connection_distance=distance,
+                                k=k, seed=seed, meta=world.meta(), progress=progress_of(args))
+        elapsed = time.perf_counter() - t0
+        roadmap.save(outputs.staged("out"))
+        outputs.commit()
     print(f"built {roadmap.n_nodes} nodes, {roadmap.n_edges} edges in {elapsed * 1e3:.1f} ms; "
           f"wrote {args.out}")
     return 0

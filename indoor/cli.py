@@ -31,14 +31,15 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_roadmap_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+    parser.add_argument("--nodes", type=positive_int,
                         help=f"number of roadmap nodes (default {DEFAULT_NODES})")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--connection-distance", type=positive_float,
                        help=f"try every pair closer than this, metres "
                             f"(default {DEFAULT_CONNECTION_DISTANCE})")
-    group.add_argument("--k", type=positive_int, help="try each node's k nearest neighbours")
-    parser.add_argument("--seed", type=non_negative_int, default=0,
+    group.add_argument("--k", type=positive_int, help="try each node's k nearest neighbours "
+                       "instead of a connection distance (default: off)")
+    parser.add_argument("--seed", type=non_negative_int,
                         help="seed of the node sampler (default 0)")
 
 
@@ -50,14 +51,21 @@ def register(parser: argparse.ArgumentParser) -> None:
                           description="Build (or load) a PRM-SL roadmap on an occupancy map, "
                           "plan from --start to --goal, write the path and a picture.")
     add_map_arguments(plan)
-    plan.add_argument("--start", type=vector(2, "X,Y"), help="start X,Y in metres")
-    plan.add_argument("--goal", type=vector(2, "X,Y"), help="goal X,Y in metres")
+    plan.add_argument("--start", type=vector(2, "X,Y"),
+                      help="start X,Y in metres, map frame (default 3,3 on the default map)")
+    plan.add_argument("--goal", type=vector(2, "X,Y"),
+                      help="goal X,Y in metres, map frame (default 23,23 on the default map)")
     add_roadmap_arguments(plan)
     plan.add_argument("--roadmap", type=Path,
-                      help="roadmap file: loaded if it exists, otherwise built and saved there")
-    plan.add_argument("--smooth", action="store_true", help="shortcut-smooth the path")
-    plan.add_argument("--out", type=Path, help="write the path (.csv or .json)")
-    plan.add_argument("--plot", type=Path, help="write a picture of map, roadmap and path (.png)")
+                      help="roadmap file (.npz): loaded if it exists and matches the options "
+                           "given, otherwise built and saved there (default: none)")
+    plan.add_argument("--rebuild", action="store_true",
+                      help="build the --roadmap file anew and overwrite it (default: reuse it)")
+    plan.add_argument("--smooth", action="store_true",
+                      help="shortcut-smooth the path (default: off)")
+    plan.add_argument("--out", type=Path, help="write the path (.csv or .json; default: none)")
+    plan.add_argument("--plot", type=Path,
+                      help="write a picture of map, roadmap and path (.png; default: none)")
     add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
 
@@ -76,68 +84,97 @@ def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
     return (args.connection_distance or DEFAULT_CONNECTION_DISTANCE), None
 
 
+def asked_settings(args: argparse.Namespace) -> dict:
+    """The roadmap settings given explicitly (for checking a reused ``--roadmap`` file)."""
+    return {"nodes": args.nodes, "k": args.k, "seed": args.seed,
+            "connection_distance": args.connection_distance
+            if args.k is None or args.connection_distance is not None else None}
+
+
+def warn(message: str) -> None:
+    """Print a one-line warning on stderr (the run goes on)."""
+    import sys
+
+    print(f"cargo-prm: warning: {message}", file=sys.stderr, flush=True)
+
+
 def run_plan(args: argparse.Namespace) -> int:
     import numpy as np
 
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.outputs import OutputFiles
     from cargo_prm.path_io import write_path
-    from cargo_prm.query import query
+    from cargo_prm.query import check_endpoints, query
     from cargo_prm.roadmap import Roadmap
+    from cargo_prm.roadmap_reuse import load_for_reuse
     from indoor.world import DEFAULT_GOAL, DEFAULT_START, IndoorWorld
 
     if args.map is not None and (args.start is None or args.goal is None):
         raise InputError("with --map, give --start X,Y and --goal X,Y (metres, map frame)")
-    for target, suffixes in ((args.out, (".csv", ".json")), (args.plot, (".png",))):
+    for target, suffixes in ((args.out, (".csv", ".json")), (args.plot, (".png",)),
+                             (args.roadmap, (".npz",))):
         if target is not None and target.suffix.lower() not in suffixes:
             raise InputError(f"{target} must end in {' or '.join(suffixes)}")
+    # every output is checked before the work; none is written unless all are
+    writes_roadmap = args.roadmap is not None and (args.rebuild or not args.roadmap.exists())
+    outputs = OutputFiles(out=args.out, plot=args.plot,
+                          roadmap=args.roadmap if writes_roadmap else None)
     start = np.asarray(DEFAULT_START if args.start is None else args.start, dtype=float)
     goal = np.asarray(DEFAULT_GOAL if args.goal is None else args.goal, dtype=float)
 
     progress = progress_of(args)
     t0 = time.perf_counter()
-    world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
+    world = IndoorWorld.load(args.map, args.robot_radius, args.resolution, warn=warn)
     t_map = time.perf_counter() - t0
     print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
           f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)", flush=True)
     planner = world.planner
-    if args.roadmap is not None and args.roadmap.exists():
-        roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
-        origin = f"loaded from {args.roadmap}"
-        t_build = 0.0
-    else:
-        distance, k = connection_of(args)
-        print(f"settings  {args.nodes} nodes, {rule_text(distance, k)}, seed {args.seed}; "
-              f"building ...", flush=True)
-        t1 = time.perf_counter()
-        roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
-                                k=k, seed=args.seed, meta=world.meta(), progress=progress)
-        t_build = time.perf_counter() - t1
-        origin = "built"
+    check_endpoints(world.space, planner, start, goal)  # before minutes of building
+    with outputs:
+        roadmap = None
         if args.roadmap is not None:
-            roadmap.save(args.roadmap)
-            origin += f", saved to {args.roadmap}"
-    info = roadmap.summary()
-    rule = rule_text(info["connection_distance"], info["k"])
-    print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-          f"components, {rule} ({origin})", flush=True)
-    t2 = time.perf_counter()
-    try:
-        path = query(roadmap, planner, start, goal, smooth=args.smooth)
-    finally:
-        t_query = time.perf_counter() - t2
-        print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
-              f"query {t_query * 1e3:.1f} ms")
-    print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "
-          f"from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g})")
-    if args.out is not None:
-        write_path(args.out, path, frame="map frame: x right, y up, metres",
-                   meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
-        print(f"wrote     {args.out}")
-    if args.plot is not None:
-        from indoor.plot import plot_plan
+            roadmap = load_for_reuse(args.roadmap, planner, asked_settings(args), args.rebuild)
+        if roadmap is not None:
+            origin, t_build = f"loaded from {args.roadmap}", 0.0
+        else:
+            distance, k = connection_of(args)
+            nodes = args.nodes or DEFAULT_NODES
+            seed = args.seed or 0
+            print(f"settings  {nodes} nodes, {rule_text(distance, k)}, seed {seed}; "
+                  "building ...", flush=True)
+            t1 = time.perf_counter()
+            roadmap = Roadmap.build(world.space, planner, nodes, connection_distance=distance,
+                                    k=k, seed=seed, meta=world.meta(), progress=progress)
+            t_build = time.perf_counter() - t1
+            origin = "built"
+            if args.roadmap is not None:
+                # the roadmap is valid whatever the query finds: saved now, kept on no path
+                roadmap.save(args.roadmap)
+                origin += f", saved to {args.roadmap}"
+        info = roadmap.summary()
+        rule = rule_text(info["connection_distance"], info["k"])
+        print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
+              f"components, {rule} ({origin})", flush=True)
+        t2 = time.perf_counter()
+        try:
+            path = query(roadmap, planner, start, goal, smooth=args.smooth)
+        finally:
+            t_query = time.perf_counter() - t2
+            print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
+                  f"query {t_query * 1e3:.1f} ms")
+        print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "
+              f"from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g})")
+        if "out" in outputs:
+            write_path(outputs.staged("out"), path, frame="map frame: x right, y up, metres",
+                       meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
+        if "plot" in outputs:
+            from indoor.plot import plot_plan
 
-        plot_plan(args.plot, world.raw, world.inflated, roadmap, path, start, goal,
-                  title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, {rule}, "
-                        f"path {path.length:.2f} m")
-        print(f"wrote     {args.plot}")
+            plot_plan(outputs.staged("plot"), world.raw, world.inflated, roadmap, path, start,
+                      goal, title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, "
+                                  f"{rule}, path {path.length:.2f} m")
+        outputs.commit()
+    for name in ("out", "plot"):
+        if name in outputs:
+            print(f"wrote     {outputs.targets[name]}")
     return 0

@@ -17,6 +17,7 @@ Formats (1 / dark = occupied):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,13 @@ from indoor.occupancy import OccupancyMap
 MATRIX_SUFFIXES = {".txt", ".csv"}
 IMAGE_SUFFIXES = {".png", ".pgm", ".pbm", ".bmp"}
 YAML_SUFFIXES = {".yaml", ".yml"}
+# A drawn or scanned occupancy map has few grey levels: black walls, white floor, map_server's
+# unknown grey 205. A photograph has mostly in-between tones. Above these shares of the pixels
+# (photo-like tones, or occupied cells) an image map gets a warning.
+PHOTO_TONE_SHARE = 0.25
+OCCUPIED_SHARE_WARNING = 0.6
+MAP_TONES = (0.0, 205.0, 254.0)
+TONE_TOLERANCE = 24.0
 SUPPORTED = sorted(MATRIX_SUFFIXES | IMAGE_SUFFIXES | YAML_SUFFIXES | {".npy"})
 
 
@@ -34,20 +42,28 @@ def load_map(
     path: str | Path,
     resolution: float | None = None,
     origin: tuple[float, float] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> OccupancyMap:
     """Load an occupancy map; see the module docstring for formats and conventions.
 
+    ``warn`` receives a one-line warning when an image does not look like an occupancy map
+    (a photograph's tones, or most cells occupied); the map is loaded all the same.
+
     Raises:
-        InputError: missing file, unknown extension, or malformed content (one-line message).
+        InputError: missing file, a folder, unknown extension, or malformed content (one-line
+            message).
     """
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"map {path} is a folder, not a map file; give a map file in it "
+                         f"({', '.join(SUPPORTED)})")
     if not path.is_file():
         raise InputError(f"map file {path} does not exist")
     suffix = path.suffix.lower()
     if suffix in YAML_SUFFIXES:
         if resolution is not None or origin is not None:
             raise InputError("a ROS map YAML sets its own resolution and origin; drop --resolution")
-        return _load_ros_yaml(path)
+        return _load_ros_yaml(path, warn)
     res = 1.0 if resolution is None else float(resolution)
     org = (0.0, 0.0) if origin is None else origin
     if suffix in MATRIX_SUFFIXES:
@@ -55,7 +71,9 @@ def load_map(
     elif suffix == ".npy":
         grid = _load_npy(path)
     elif suffix in IMAGE_SUFFIXES:
-        grid = _read_gray(path) < 128
+        gray = _read_gray(path)
+        grid = gray < 128
+        _warn_if_not_a_map(path, gray, grid, warn)
     else:
         raise InputError(
             f"map {path} has unknown extension {suffix!r}; use one of {', '.join(SUPPORTED)}"
@@ -130,7 +148,30 @@ def _read_gray(path: Path, alpha_unknown: bool = False) -> np.ndarray:
     return gray
 
 
-def _load_ros_yaml(path: Path) -> OccupancyMap:
+def _warn_if_not_a_map(path: Path, gray: np.ndarray, occupied: np.ndarray,
+                       warn: Callable[[str], None] | None) -> None:
+    """Warn when an image map looks like a photograph or is mostly occupied."""
+    if warn is None:
+        return
+    known = np.isfinite(gray)
+    tones = gray[known]
+    if tones.size == 0:
+        return
+    nearest = np.full(tones.shape, np.inf)
+    for tone in MAP_TONES:
+        nearest = np.minimum(nearest, np.abs(tones - tone))
+    far = nearest > TONE_TOLERANCE
+    photo_share = float(far.mean())
+    occupied_share = float(occupied[known].mean())
+    if photo_share > PHOTO_TONE_SHARE or occupied_share > OCCUPIED_SHARE_WARNING:
+        kind = "looks like a photograph, not an occupancy map: " if photo_share > \
+            PHOTO_TONE_SHARE else "is mostly occupied: "
+        warn(f"map {path} {kind}{occupied_share:.0%} of its cells count as occupied (darker "
+             f"than mid-grey) and {photo_share:.0%} of its pixels are neither black, white nor "
+             "unknown grey; check that it is the map you meant")
+
+
+def _load_ros_yaml(path: Path, warn: Callable[[str], None] | None = None) -> OccupancyMap:
     import yaml
 
     try:
@@ -167,6 +208,9 @@ def _load_ros_yaml(path: Path) -> OccupancyMap:
     if not image_path.is_file():
         raise InputError(f"map {path} names image {image_path}, which does not exist")
     gray = _read_gray(image_path, alpha_unknown=mode != "raw")
+    if mode != "raw":
+        _warn_if_not_a_map(image_path, gray, ~((255.0 - gray) / 255.0 < free_t) if not negate
+                           else ~(gray / 255.0 < free_t), warn)
     if mode == "raw":
         occupied = ~(gray < free_t * 100.0)  # raw: occupancy percent; 255 = unknown
     else:

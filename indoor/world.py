@@ -50,13 +50,24 @@ class IndoorWorld:
         map_path: str | Path | None = None,
         robot_radius: float = DEFAULT_ROBOT_RADIUS,
         resolution: float | None = None,
+        warn=None,
     ) -> IndoorWorld:
-        raw = load_map(default_map_path() if map_path is None else map_path, resolution)
+        """Load ``map_path`` (default env2), inflate it by ``robot_radius`` (m); ``warn`` gets
+        one-line warnings about a map that looks wrong (see :func:`indoor.map_io.load_map`)."""
+        raw = load_map(default_map_path() if map_path is None else map_path, resolution,
+                       warn=warn)
         return cls.from_map(raw, robot_radius)
 
     @classmethod
     def from_map(cls, raw: OccupancyMap, robot_radius: float) -> IndoorWorld:
         inflated = inflate(raw, robot_radius)
+        if inflated.occupied.all():
+            from cargo_prm.errors import InputError
+
+            what = "is fully occupied" if raw.occupied.all() else \
+                f"inflated by the robot radius {robot_radius:g} m is fully occupied"
+            raise InputError(f"map {raw.source} {what}: no free cell to plan in; check the map "
+                             "or lower --robot-radius")
         checker = GridChecker(inflated)
         return cls(raw, inflated, robot_radius, checker, StraightLine(inflated.space(), checker))
 

@@ -157,3 +157,77 @@ def test_console_script_runs_without_traceback(tmp_path):
     result = subprocess.run([sys.executable, "-m", "cargo_prm.cli", "--help"],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and "indoor" in result.stdout and "roadmap" in result.stdout
+
+
+def test_outputs_are_checked_before_the_work_and_written_together(tmp_path, capsys,
+                                                                  monkeypatch):
+    good = tmp_path / "good.csv"
+    code, out, err = run(capsys, "indoor", "plan", "--out", str(good), "--plot",
+                         str(tmp_path / "nodir" / "x.png"))
+    assert code == 2 and "nodir does not exist" in one_line_error(err)
+    assert out == ""  # refused before the map was even loaded
+    assert list(tmp_path.iterdir()) == []
+    # a failure after the path is written (here: the picture) leaves neither file
+    import indoor.plot
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(indoor.plot, "plot_plan", broken)
+    monkeypatch.setenv("CARGO_PRM_DEBUG", "")
+    code, _, err = run(capsys, "indoor", "plan", "--out", str(good), "--plot",
+                       str(tmp_path / "x.png"))
+    assert code == 3 and "disk full" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_roadmap_file_with_other_settings_is_refused_or_rebuilt(tmp_path, capsys):
+    from cargo_prm.roadmap import Roadmap
+
+    rm = tmp_path / "rm.npz"
+    assert run(capsys, "indoor", "plan", "--roadmap", str(rm), "--nodes", "300")[0] == 0
+    code, _, err = run(capsys, "indoor", "plan", "--roadmap", str(rm), "--nodes", "400",
+                       "--connection-distance", "4")
+    line = one_line_error(err)
+    assert code == 2 and "holds a roadmap with 300 nodes, connection distance 3" in line
+    assert "not the 400 nodes, connection distance 4 asked for; add --rebuild" in line
+    code, out, _ = run(capsys, "indoor", "plan", "--roadmap", str(rm))  # options left out
+    assert code == 0 and "300 nodes" in out and "loaded from" in out
+    code, out, _ = run(capsys, "indoor", "plan", "--roadmap", str(rm), "--nodes", "400",
+                       "--rebuild")
+    assert code == 0 and "saved to" in out
+    assert Roadmap.load(rm).n_nodes == 400
+    code, _, err = run(capsys, "indoor", "plan", "--roadmap", str(rm), "--k", "5")
+    assert code == 2 and "connection distance 3" not in err and "no k" in err
+
+
+def test_map_folder_photo_warning_and_memory_refusal(tmp_path, capsys):
+    code, _, err = run(capsys, "indoor", "plan", "--map", str(tmp_path), "--start", "1,1",
+                       "--goal", "2,2")
+    assert code == 2 and "is a folder, not a map file" in one_line_error(err)
+    from PIL import Image
+
+    rng = np.random.default_rng(0)
+    photo = rng.integers(40, 230, size=(60, 80, 3), dtype=np.uint8)  # a noisy "photograph"
+    photo[:, :5] = 255
+    Image.fromarray(photo).save(tmp_path / "photo.png")
+    code, _, err = run(capsys, "indoor", "plan", "--map", str(tmp_path / "photo.png"),
+                       "--start", "1,1", "--goal", "2,2", "--robot-radius", "0", "--nodes", "50")
+    assert "warning: map" in err and "looks like a photograph" in err
+    assert "of its cells count as occupied" in err
+    code, _, err = run(capsys, "indoor", "plan", "--map", OFFICE, "--start", "2,18.5",
+                       "--goal", "97.5,41.5", "--nodes", "1000000000")
+    assert code == 2 and "needs about" in one_line_error(err) and "available" in err
+
+
+def test_help_gives_unit_and_default_of_every_option(capsys):
+    for argv in (["indoor", "plan"], ["roadmap", "build"]):
+        with pytest.raises(SystemExit):
+            main([*argv, "--help"])
+        text = capsys.readouterr().out
+        blocks = text.split("options:")[1].split("\n  -")[1:]
+        for block in blocks:
+            name = block.split()[0]
+            if name in ("h,", "-quiet"):
+                continue
+            assert "default" in block or "required" in block, f"{argv} --{name}: no default"

@@ -37,33 +37,43 @@ def register(parser: argparse.ArgumentParser) -> None:
                       "with its sidecar (default: the shipped downtown)")
     start = plan.add_mutually_exclusive_group()
     start.add_argument("--start", type=vector(3, "E,N,U"),
-                       help="start in scene ENU metres (--start=-5,3,30 for a negative value)")
+                       help="start in scene ENU metres (--start=-5,3,30 for a negative value; "
+                       "default: the scene's default start)")
     start.add_argument("--start-geo", type=vector(3, "LAT,LON,ALT"),
-                       help="start as latitude, longitude (deg) and altitude (m AMSL)")
+                       help="start as latitude, longitude (deg) and altitude (m above mean sea "
+                       "level, not above ground; default: --start)")
     goal = plan.add_mutually_exclusive_group()
-    goal.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
+    goal.add_argument("--goal", type=vector(3, "E,N,U"),
+                      help="goal in scene ENU metres (default: the scene's default goal)")
     goal.add_argument("--goal-geo", type=vector(3, "LAT,LON,ALT"),
-                      help="goal as latitude, longitude (deg) and altitude (m AMSL)")
-    plan.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+                      help="goal as latitude, longitude (deg) and altitude (m above mean sea "
+                      "level, not above ground; default: --goal)")
+    plan.add_argument("--nodes", type=positive_int,
                       help=f"roadmap nodes (default {DEFAULT_NODES})")
     rule = plan.add_mutually_exclusive_group()
     rule.add_argument("--connection-distance", type=positive_float,
-                      help=f"metres (default {DEFAULT_CONNECTION_DISTANCE:g})")
-    rule.add_argument("--k", type=positive_int, help="connect k nearest neighbours instead")
+                      help=f"try every pair of nodes closer than this, metres "
+                           f"(default {DEFAULT_CONNECTION_DISTANCE:g})")
+    rule.add_argument("--k", type=positive_int,
+                      help="connect each node's k nearest neighbours instead (default: off)")
     plan.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
                       help="allowed height above ground, metres (default 10,120)")
-    plan.add_argument("--seed", type=non_negative_int, default=0,
+    plan.add_argument("--seed", type=non_negative_int,
                       help="seed of the roadmap's node sampler (default 0)")
     plan.add_argument("--roadmap", type=Path,
-                      help="roadmap file: loaded if it exists, otherwise built and saved there")
+                      help="roadmap file (.npz): loaded if it exists and matches the options "
+                           "given, otherwise built and saved there (default: none)")
+    plan.add_argument("--rebuild", action="store_true",
+                      help="build the --roadmap file anew and overwrite it (default: reuse it)")
     plan.add_argument("--no-smooth", dest="smooth", action="store_false",
                       help="keep the raw roadmap path (default: shortcut-smoothed)")
     plan.add_argument("--hold", type=non_negative_float, default=0.0,
                       help="seconds to hover at the delivery point (default 0)")
     plan.add_argument("--finish", choices=("land", "rtl"), default="land",
                       help="land at the goal or return to launch (default land)")
-    plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, .geojson")
-    plan.add_argument("--plot", type=Path, help="picture of the plan (.png)")
+    plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, "
+                      ".geojson (default: none)")
+    plan.add_argument("--plot", type=Path, help="picture of the plan (.png; default: none)")
     add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
 
@@ -74,17 +84,18 @@ def register(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--controller", choices=CONTROLLERS + ("all",), default="all",
                     help="rl: the learned policy behind its swing shield (urban/shield.py); "
                     "rl-net: the policy network alone; pd+shield: the naive PD behind the "
-                    "same shield; all: every one of them")
+                    "same shield; all: every one of them (default all)")
     ev.add_argument("--tasks", type=positive_int, default=1000,
                     help="number of random point-to-point flights per controller (default 1000)")
     ev.add_argument("--seed", type=non_negative_int, default=0,
                     help="seed of the task goals; the noise and wind use seed + 1 (default 0)")
     ev.add_argument("--policy", type=Path,
                     help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
-    ev.add_argument("--no-noise", action="store_true", help="fly without noise and wind")
+    ev.add_argument("--no-noise", action="store_true",
+                    help="fly without sensor and actuation noise and wind (default: with)")
     ev.add_argument("--plot", type=Path, default=Path("controller_flight.png"),
                     help="picture of a typical flight (.png; default controller_flight.png)")
-    ev.add_argument("--json", type=Path, help="also write the table as JSON")
+    ev.add_argument("--json", type=Path, help="also write the table as JSON (default: none)")
     add_quiet_argument(ev)
     ev.set_defaults(handler=run_eval)
 
@@ -92,8 +103,10 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
     from cargo_prm.missions import mission_from_enu_path, write_mission
+    from cargo_prm.outputs import OutputFiles
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
+    from cargo_prm.roadmap_reuse import load_for_reuse
     from urban.collision import AltitudeBand
     from urban.world import UrbanWorld
 
@@ -102,6 +115,12 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise InputError(f"plot output {args.plot} must end in .png")
     band = AltitudeBand(*args.alt_band) if args.alt_band is not None else AltitudeBand()
+    if args.roadmap is not None and args.roadmap.suffix.lower() != ".npz":
+        raise InputError(f"roadmap file {args.roadmap} must end in .npz")
+    writes_roadmap = args.roadmap is not None and (args.rebuild or not args.roadmap.exists())
+    # every output is checked before the work; none is written unless all are
+    outputs = OutputFiles(out=args.out, plot=args.plot,
+                          roadmap=args.roadmap if writes_roadmap else None)
     progress = progress_of(args)
     t0 = time.perf_counter()
     world = UrbanWorld.load(args.scene, band)
@@ -114,47 +133,62 @@ def run_plan(args: argparse.Namespace) -> int:
     _check_endpoint(world, goal, "goal")
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
     planner = world.planner
-    if args.roadmap is not None and args.roadmap.exists():
-        roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
-        origin, t_build = f"loaded from {args.roadmap}", 0.0
-    else:
-        distance = None if args.k else (args.connection_distance or DEFAULT_CONNECTION_DISTANCE)
-        print(f"settings  {args.nodes} nodes, {_rule(distance, args.k)}, seed {args.seed}; "
-              "building ...", flush=True)
-        t1 = time.perf_counter()
-        roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
-                                k=args.k, seed=args.seed, meta=world.meta(), progress=progress)
-        t_build = time.perf_counter() - t1
-        origin = "built"
+    with outputs:
+        roadmap = None
         if args.roadmap is not None:
-            roadmap.save(args.roadmap)
-            origin += f", saved to {args.roadmap}"
-    info = roadmap.summary()
-    rule = _rule(info["connection_distance"], info["k"])
-    print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-          f"components, {rule} ({origin})", flush=True)
-    t2 = time.perf_counter()
-    try:
-        path = query(roadmap, planner, start, goal, smooth=args.smooth)
-    finally:
-        t_query = time.perf_counter() - t2
-        print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "
-              f"{t_query * 1e3:.1f} ms")
-    print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m")
-    if args.out is not None:
+            roadmap = load_for_reuse(args.roadmap, planner, _asked(args), args.rebuild)
+        if roadmap is not None:
+            origin, t_build = f"loaded from {args.roadmap}", 0.0
+        else:
+            distance = None if args.k else (args.connection_distance
+                                            or DEFAULT_CONNECTION_DISTANCE)
+            nodes, seed = args.nodes or DEFAULT_NODES, args.seed or 0
+            print(f"settings  {nodes} nodes, {_rule(distance, args.k)}, seed {seed}; "
+                  "building ...", flush=True)
+            t1 = time.perf_counter()
+            roadmap = Roadmap.build(world.space, planner, nodes, connection_distance=distance,
+                                    k=args.k, seed=seed, meta=world.meta(), progress=progress)
+            t_build = time.perf_counter() - t1
+            origin = "built"
+            if args.roadmap is not None:
+                # the roadmap is valid whatever the query finds: saved now, kept on no path
+                roadmap.save(args.roadmap)
+                origin += f", saved to {args.roadmap}"
+        info = roadmap.summary()
+        rule = _rule(info["connection_distance"], info["k"])
+        print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
+              f"components, {rule} ({origin})", flush=True)
+        t2 = time.perf_counter()
+        try:
+            path = query(roadmap, planner, start, goal, smooth=args.smooth)
+        finally:
+            t_query = time.perf_counter() - t2
+            print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "
+                  f"{t_query * 1e3:.1f} ms")
+        print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m")
         mission = mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
                                         hold_s=args.hold, finish=args.finish,
                                         name=f"{world.scene.name} delivery")
-        write_mission(args.out, mission)
-        print(f"wrote     {args.out} ({len(mission.items)} items)")
-    if args.plot is not None:
-        from urban.plot import plot_urban_plan
+        if "out" in outputs:
+            write_mission(outputs.staged("out"), mission)
+        if "plot" in outputs:
+            from urban.plot import plot_urban_plan
 
-        plot_urban_plan(args.plot, world.checker, roadmap, path,
-                        title=f"{world.scene.name}: {info['nodes']} nodes, {rule}, path "
-                              f"{path.length:.0f} m")
+            plot_urban_plan(outputs.staged("plot"), world.checker, roadmap, path,
+                            title=f"{world.scene.name}: {info['nodes']} nodes, {rule}, path "
+                                  f"{path.length:.0f} m", finish=args.finish)
+        outputs.commit()
+    if "out" in outputs:
+        print(f"wrote     {args.out} ({len(mission.items)} items)")
+    if "plot" in outputs:
         print(f"wrote     {args.plot}")
     return 0
+
+
+def _asked(args: argparse.Namespace) -> dict:
+    """The roadmap settings given explicitly (checked against a reused --roadmap file)."""
+    return {"nodes": args.nodes, "k": args.k, "seed": args.seed,
+            "connection_distance": args.connection_distance}
 
 
 def _enu(point: np.ndarray) -> str:
@@ -178,9 +212,33 @@ def _endpoints(args: argparse.Namespace, world) -> tuple[np.ndarray, np.ndarray]
                          "--goal-geo)")
     if all(v is None for v in given):
         return world.default_endpoints()
-    start = args.start if args.start is not None else world.geo_to_enu(args.start_geo)
-    goal = args.goal if args.goal is not None else world.geo_to_enu(args.goal_geo)
+    start = args.start if args.start is not None else _geo_point(world, args.start_geo, "start")
+    goal = args.goal if args.goal is not None else _geo_point(world, args.goal_geo, "goal")
     return np.asarray(start, float), np.asarray(goal, float)
+
+
+def _geo_point(world, lat_lon_alt: np.ndarray, name: str) -> np.ndarray:
+    """``--start-geo``/``--goal-geo`` in scene ENU, refusing points outside the scene's extent
+    and explaining altitudes under the ground (the altitude is AMSL, not above ground)."""
+    enu = world.geo_to_enu(lat_lon_alt)
+    lat, lon, alt = lat_lon_alt
+    low, high = world.space.low, world.space.high
+    if not (low[0] <= enu[0] <= high[0] and low[1] <= enu[1] <= high[1]):
+        raise InputError(
+            f"--{name}-geo {lat:.6f}, {lon:.6f} is outside the scene: {enu[0]:.0f} m east and "
+            f"{enu[1]:.0f} m north of its origin ({world.scene.origin[0]:.5f}, "
+            f"{world.scene.origin[1]:.5f}), which spans {low[0]:.0f} to {high[0]:.0f} m east and "
+            f"{low[1]:.0f} to {high[1]:.0f} m north")
+    ground_amsl = world.scene.origin[2] + world.scene.ground_z
+    band = world.checker.band
+    if enu[2] - world.scene.ground_z < band.min_height:
+        raise InputError(
+            f"--{name}-geo altitude {alt:g} m is metres above mean sea level (AMSL), and the "
+            f"ground here is at {ground_amsl:.1f} m AMSL, so the point is "
+            f"{enu[2] - world.scene.ground_z:.1f} m above ground; for {band.min_height:g}-"
+            f"{band.max_height:g} m above ground give {ground_amsl + band.min_height:.0f}-"
+            f"{ground_amsl + band.max_height:.0f}")
+    return enu
 
 
 def _check_endpoint(world, point: np.ndarray, name: str) -> None:
@@ -210,6 +268,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     from cargo_prm.atomic import write_text_atomic
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.outputs import OutputFiles
     from urban.controllers import PDController
     from urban.dynamics import QuadLoadParams
     from urban.evaluation import fly, plot_flights
@@ -217,6 +276,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     if args.plot.suffix.lower() != ".png":
         raise InputError(f"plot output {args.plot} must end in .png")
+    outputs = OutputFiles(plot=args.plot, json=args.json)  # checked before minutes of flying
     task = TaskConfig() if not args.no_noise else replace(TaskConfig(), noisy=False)
     params = QuadLoadParams()
     offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
@@ -259,9 +319,14 @@ def run_eval(args: argparse.Namespace) -> int:
         if "shield_interventions" in row:
             print(f"{row['controller']}: the shield replaced the controller's command in "
                   f"{row['shield_interventions']:.2%} of the control steps")
-    if args.json is not None:
-        write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
-    plot_flights(args.plot, results, task.control_dt, offsets[0], task.swing_bound)
-    print(f"wrote     {args.plot}")
+    with outputs:
+        if "json" in outputs:
+            write_text_atomic(outputs.staged("json"), json.dumps(rows, indent=2) + "\n")
+        plot_flights(outputs.staged("plot"), results, task.control_dt, offsets[0],
+                     task.swing_bound)
+        outputs.commit()
+    for name in ("json", "plot"):
+        if name in outputs:
+            print(f"wrote     {outputs.targets[name]}")
     return 0
 

@@ -45,7 +45,13 @@ def roof_profile(checker: UrbanChecker, xy: np.ndarray) -> np.ndarray:
 
 
 def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Roadmap | None,
-                    path: Path | None, title: str = "") -> None:
+                    path: Path | None, title: str = "", finish: str | None = "land") -> None:
+    """Top view (footprints, roadmap, path) and along-track height profile (m above ground).
+
+    ``finish`` draws the mission's ends in the profile: the vertical take-off from the ground
+    below the start, then ``"land"``: the vertical landing at the goal, ``"rtl"``: the straight
+    return at the goal's height to the start and the landing there; None: the path alone.
+    """
     target = check_png_target(target)
     plt = pyplot()
     from matplotlib.collections import LineCollection, PolyCollection
@@ -66,8 +72,10 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     if path is not None:
         top.plot(path.waypoints[:, 0], path.waypoints[:, 1], "-", color="tab:red", lw=2,
                  label=f"path {path.length:.0f} m")
-        top.plot(*path.waypoints[0, :2], "o", color="tab:green", ms=8, label="start")
-        top.plot(*path.waypoints[-1, :2], "*", color="tab:red", ms=14, label="goal")
+        top.plot(*path.waypoints[0, :2], "o", color="tab:green", ms=8,
+                 label="start (take-off)" if finish else "start")
+        top.plot(*path.waypoints[-1, :2], "*", color="tab:red", ms=14,
+                 label="goal (landing)" if finish == "land" else "goal")
         top.legend(loc="upper left", fontsize=8)
         # height profile along the path
         legs = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1)
@@ -77,15 +85,28 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
         roofs = roof_profile(checker, xyz[:, :2])
         g = checker.scene.ground_z
         side.fill_between(s, 0, roofs, color="0.6", step="mid", label="buildings below")
-        side.plot(s, xyz[:, 2] - g, color="tab:red", label="quadrotor")
+        side.plot(s, xyz[:, 2] - g, color="tab:red", label="quadrotor (planned path)")
         side.plot(s, xyz[:, 2] - g - checker.vehicle.cable_length, color="tab:orange", lw=0.8,
                   label="load")
+        h0, h1 = path.waypoints[0, 2] - g, path.waypoints[-1, 2] - g
+        if finish is not None:
+            side.plot([0, 0], [0, h0], color="tab:green", ls="--", lw=1.5,
+                      label=f"take-off {h0:.0f} m")
+        if finish == "land":
+            side.plot([s[-1], s[-1]], [h1, 0], color="tab:purple", ls="--", lw=1.5,
+                      label=f"landing at the goal from {h1:.0f} m")
+        elif finish == "rtl":
+            back = float(np.linalg.norm(path.waypoints[-1, :2] - path.waypoints[0, :2]))
+            side.plot([s[-1], s[-1] + back, s[-1] + back], [h1, h1, 0], color="tab:purple",
+                      ls="--", lw=1.5, label=f"return to launch ({back:.0f} m) and landing")
+            side.axvline(s[-1], color="0.4", lw=0.6, ls=":")
         band = checker.band
         side.axhspan(band.min_height, band.max_height, color="tab:green", alpha=0.06,
                      label="altitude band")
         side.set_xlabel("distance along path [m]")
         side.set_ylabel("height above ground [m]")
-        side.legend(loc="upper right", fontsize=8)
+        side.set_ylim(bottom=0)
+        side.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
     lo, hi = checker.scene.planning_extent
     top.set_xlim(lo[0], hi[0])
     top.set_ylim(lo[1], hi[1])

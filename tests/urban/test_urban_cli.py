@@ -128,3 +128,48 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     code, _, err = run(capsys, "urban", "eval-controller", "--policy", str(tmp_path / "none"),
                        "--controller", "rl", "--tasks", "2", "--plot", str(plot))
     assert code == 2 and "needs" in one_line(err)
+
+
+def test_geodetic_point_amsl_hint_outside_scene_and_early_output_check(tmp_path, capsys):
+    from cargo_prm.missions.geo import enu_to_geodetic
+
+    lat, lon, _ = enu_to_geodetic(-36.0, -36.0, 0.0, 47.39, 8.515, 410.0)
+    code, out, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
+                         f"--start-geo={lat},{lon},30", "--goal", "36,36,20")
+    line = one_line(err)
+    assert code == 2 and "altitude 30 m is metres above mean sea level (AMSL)" in line
+    assert "ground here is at 410.0 m AMSL" in line and "give 420-530" in line
+    code, _, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
+                       "--start-geo=48.0,9.0,430", "--goal", "36,36,20")
+    line = one_line(err)
+    assert code == 2 and "is outside the scene" in line and "above ground" not in line
+    code, out, err = run(capsys, "urban", "eval-controller", "--tasks", "2", "--json",
+                         str(tmp_path / "no" / "t.json"))
+    assert code == 2 and "does not exist" in one_line(err) and "flying" not in out
+
+
+def test_urban_plan_progress_header_first_and_roadmap_reuse(tmp_path, capsys):
+    rm = tmp_path / "rm.npz"
+    argv = ["urban", "plan", "--scene", BLOCK, "--start=-36,-36,15", "--goal", "36,36,20",
+            "--connection-distance", "30"]
+    code, out, err = run(capsys, *argv, "--nodes", "300", "--roadmap", str(rm))
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].startswith("scene") and lines[2].startswith("settings  300 nodes")
+    assert lines[3].startswith("roadmap   300 nodes")
+    code, _, err = run(capsys, *argv, "--nodes", "301", "--roadmap", str(rm))
+    assert code == 2 and "holds a roadmap with 300 nodes" in one_line(err)
+
+
+def test_urban_help_gives_unit_and_default_of_every_option(capsys):
+    from cargo_prm.cli import main
+
+    for argv in (["urban", "plan"], ["urban", "eval-controller"]):
+        with pytest.raises(SystemExit):
+            main([*argv, "--help"])
+        text = capsys.readouterr().out
+        for block in text.split("options:")[1].split("\n  -")[1:]:
+            name = block.split()[0]
+            if name in ("h,", "-quiet"):
+                continue
+            assert "default" in block, f"{argv} -{name} has no default in its help"

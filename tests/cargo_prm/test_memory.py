@@ -1,0 +1,53 @@
+"""A build that would not fit in memory is refused with its estimate before it allocates."""
+
+import numpy as np
+import pytest
+
+from cargo_prm.errors import InputError
+from cargo_prm.local_planner import StraightLine
+from cargo_prm.memory import available_bytes, check_fits, format_bytes
+from cargo_prm.roadmap import Roadmap
+from cargo_prm.space import Space
+
+
+class Free:
+    def points_free(self, p):
+        return np.ones(len(p), dtype=bool)
+
+    def segments_free(self, a, b):
+        return np.ones(len(a), dtype=bool)
+
+    def fingerprint(self):
+        return "free"
+
+
+def planner():
+    space = Space(np.zeros(2), np.full(2, 10.0))
+    return space, StraightLine(space, Free())
+
+
+def test_node_count_alone_is_refused_before_sampling():
+    space, pl = planner()
+    with pytest.raises(InputError, match=r"1,000,000,000 nodes .* needs about .* GiB .* "
+                                         r"available; use fewer --nodes"):
+        Roadmap.build(space, pl, 10**9, connection_distance=1.0)  # would take minutes to sample
+
+
+def test_candidate_pairs_are_counted_and_refused_past_the_limit():
+    space, pl = planner()
+    rm = Roadmap.build(space, pl, 2000, connection_distance=1.0)
+    needed = rm.estimate_build_bytes(2000, rm.stats["candidates"])
+    # the count before listing equals the pairs then listed
+    assert rm.count_candidates(0) == rm.stats["candidates"]
+    node_only = rm.estimate_build_bytes(2000, 0)
+    with pytest.raises(InputError, match=r"connection distance 1: [0-9,]+ candidate edges, needs about"):
+        Roadmap.build(space, pl, 2000, connection_distance=1.0,
+                      memory_limit=(node_only + needed) / 2)
+    Roadmap.build(space, pl, 2000, connection_distance=1.0, memory_limit=needed * 1.01)
+
+
+def test_limit_and_formatting():
+    assert available_bytes() > 2**20
+    assert format_bytes(35.8 * 2**30) == "35.8 GiB"
+    with pytest.raises(InputError, match="about 2.0 KiB of memory, more than the 1.0 KiB"):
+        check_fits(2048, "x", "y", limit=1024)
