@@ -40,7 +40,8 @@ def test_candidate_pairs_are_counted_and_refused_past_the_limit():
     # the count before listing equals the pairs then listed
     assert rm.count_candidates(0) == rm.stats["candidates"]
     node_only = rm.estimate_build_bytes(2000, 0)
-    with pytest.raises(InputError, match=r"connection distance 1: [0-9,]+ candidate edges, needs about"):
+    with pytest.raises(InputError,
+                       match=r"connection distance 1: [0-9,]+ candidate edges, needs about"):
         Roadmap.build(space, pl, 2000, connection_distance=1.0,
                       memory_limit=(node_only + needed) / 2)
     Roadmap.build(space, pl, 2000, connection_distance=1.0, memory_limit=needed * 1.01)
