@@ -16,12 +16,12 @@ from cargo_prm.errors import CargoPrmError
 
 COMMANDS = {
     "indoor": ("indoor.cli", "plan on 2-D occupancy maps (PRM-SL)"),
-    "roadmap": ("cargo_prm.roadmap_cli", "build and inspect roadmap files"),
+    "roadmap": ("indoor.roadmap_cli", "build and inspect roadmap files"),
     "urban": ("urban.cli", "plan through city meshes and write waypoint missions"),
     "mission": ("cargo_prm.mission_cli", "convert and inspect waypoint mission files"),
     "sitl": ("sitl.cli", "run the simulated MAVLink autopilot"),
-    "fly": ("cargo_prm.fly_cli", "upload a mission to a MAVLink vehicle and fly it"),
-    "demo": ("cargo_prm.demo_cli", "plan downtown, fly it on the simulated autopilot"),
+    "fly": ("urban.fly_cli", "upload a mission to a MAVLink vehicle and fly it"),
+    "demo": ("sitl.demo_cli", "plan downtown, fly it on the simulated autopilot"),
 }
 
 

@@ -13,13 +13,13 @@ import numpy as np
 
 from cargo_prm.atomic import write_text_atomic
 from cargo_prm.missions import ItemKind, Mission
+from cargo_prm.missions.mavlink import mission_to_items
 
 
 def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
                 plot_path: Path | None = None, timeout: float = 600.0,
                 progress: bool = True) -> dict:
     from cargo_prm.link import Link
-    from sitl.items import mission_to_items
 
     link = Link(url)
     try:

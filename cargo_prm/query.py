@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from cargo_prm.errors import InputError, NoPathError
 from cargo_prm.local_planner import LocalPlanner
-from cargo_prm.roadmap import Roadmap
+from cargo_prm.roadmap import Roadmap, edge_weights
 
 
 @dataclass(frozen=True)
@@ -158,7 +158,7 @@ def query(
         raise NoPathError(_unattached_reason(roadmap, "goal", goal))
 
     def edge_weight(cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
-        return _weights(objective, cost, rate)
+        return edge_weights(objective, cost, rate)
 
     # Dijkstra from the start over the roadmap plus one appended row (the start's edges); the
     # goal's edges are added afterwards: best = min over goal edges of dist[node] + weight.
@@ -195,15 +195,6 @@ def query(
     node_ids = np.concatenate([[-1], inner, [-1]])
     path = Path(pts, node_ids, leg_cost, leg_rate)
     return shortcut_smooth(path, planner) if smooth else path
-
-
-def _weights(objective: str, cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
-    """Dijkstra weights: edge cost, or -log(success rate) (ties broken by cost)."""
-    if objective == "cost":
-        weight = cost
-    else:
-        weight = -np.log(np.clip(rate, 1e-12, 1.0)) + 1e-9 * cost
-    return np.maximum(weight, 1e-12)
 
 
 def _unattached_reason(roadmap: Roadmap, name: str, point: np.ndarray) -> str:

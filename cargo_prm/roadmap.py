@@ -37,6 +37,16 @@ FORMAT_VERSION = 1
 EDGE_BATCH = 65_536  # candidate edges handed to the planner per call (bounds peak memory)
 
 
+
+def edge_weights(objective: str, cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """Dijkstra weights: edge cost, or -log(success rate) (ties broken by cost)."""
+    if objective == "cost":
+        weight = cost
+    else:
+        weight = -np.log(np.clip(rate, 1e-12, 1.0)) + 1e-9 * cost
+    return np.maximum(weight, 1e-12)
+
+
 @dataclass(frozen=True)
 class RoadmapParams:
     """How the roadmap connects nodes.
@@ -307,9 +317,8 @@ class Roadmap:
         "reliability"); undirected roadmaps get both directions."""
         graphs = self.__dict__.setdefault("_graphs", {})
         if objective not in graphs:
-            from cargo_prm.query import _weights
-
-            graphs[objective] = self.adjacency(_weights(objective, self.cost, self.success_rate))
+            weights = edge_weights(objective, self.cost, self.success_rate)
+            graphs[objective] = self.adjacency(weights)
         return graphs[objective]
 
     def edge_lookup(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

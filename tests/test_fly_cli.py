@@ -11,8 +11,8 @@ import pytest
 import sitl  # noqa: F401
 from cargo_prm.link import Link
 from cargo_prm.missions import mission_from_enu_path, write_mission
+from cargo_prm.missions.mavlink import mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
-from sitl.items import mission_to_items
 from tests.cli_helpers import run
 from tests.sitl_helpers import free_port, serve
 

@@ -12,8 +12,8 @@ import pytest
 
 import sitl  # noqa: F401
 from cargo_prm.missions import mission_from_enu_path
+from cargo_prm.missions.mavlink import mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
-from sitl.items import mission_to_items
 from tests.sitl_helpers import free_port, serve
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")

@@ -10,8 +10,8 @@ import pytest
 import sitl  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from cargo_prm.link import Link, LinkError, check_url
 from cargo_prm.missions import mission_from_enu_path
+from cargo_prm.missions.mavlink import items_to_mission, mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
-from sitl.items import items_to_mission, mission_to_items
 from tests.sitl_helpers import free_port, serve
 
 HOME = (47.3769, 8.5417, 408.0)

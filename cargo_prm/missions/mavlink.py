@@ -1,4 +1,6 @@
-"""Mission model <-> MAVLink mission items (MISSION_ITEM_INT field dicts)."""
+"""The MAVLink wire form of a mission: Mission model <-> mission items (MISSION_ITEM_INT field
+dicts: lat/lon in degrees * 1e7, altitude in metres), used by the ground-station client
+(:mod:`cargo_prm.link`, :mod:`cargo_prm.flight`) and by the simulated autopilot alike."""
 
 from __future__ import annotations
 

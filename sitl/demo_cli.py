@@ -22,9 +22,9 @@ def run_demo(args: argparse.Namespace) -> int:
     import json
 
     from cargo_prm.flight import fly_mission
-    from cargo_prm.fly_cli import plan_mission
     from cargo_prm.missions import write_mission
     from sitl.cli import make_autopilot
+    from urban.fly_cli import plan_mission
 
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
