@@ -18,7 +18,7 @@ from cargo_prm.missions.mavlink import mission_to_items
 
 def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
                 plot_path: Path | None = None, timeout: float = 600.0,
-                progress: bool = True) -> dict:
+                progress: bool = True, buildings=None) -> dict:
     from cargo_prm.link import Link
 
     link = Link(url)
@@ -85,7 +85,9 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         writer.writerows(log)
         write_text_atomic(log_path, buffer.getvalue())
     if plot_path is not None:
-        plot_flight(plot_path, mission, flown, log)
+        from cargo_prm.flight_plot import plot_flight  # the picture has its own module
+
+        plot_flight(plot_path, mission, flown, log, buildings=buildings)
     return summary
 
 
@@ -99,28 +101,3 @@ def _enu_track(log: list[dict], home) -> np.ndarray:
     alt = np.array([r["alt_rel"] for r in log]) + home.alt_amsl
     e, n, u = pymap3d.geodetic2enu(lat, lon, alt, home.lat, home.lon, home.alt_amsl)
     return np.column_stack([e, n, u])
-
-
-def plot_flight(target: Path, mission: Mission, flown: np.ndarray, log: list[dict]) -> None:
-    from cargo_prm.plotting import check_png_target, pyplot, save_png
-
-    target = check_png_target(target)
-    plt = pyplot()
-    plan = mission.to_enu()
-    fig, (top, swing) = plt.subplots(2, 1, figsize=(9, 10), dpi=100,
-                                     gridspec_kw={"height_ratios": [2, 1]})
-    top.plot(plan[:, 0], plan[:, 1], "o--", color="tab:blue", label="planned")
-    if len(flown):
-        top.plot(flown[:, 0], flown[:, 1], "-", color="tab:red", label="flown")
-    top.set_aspect("equal")
-    top.set_xlabel("east of home [m]")
-    top.set_ylabel("north of home [m]")
-    top.legend()
-    if log:
-        t = (np.array([r["time_boot_ms"] for r in log]) - log[0]["time_boot_ms"]) / 1000
-        swing.plot(t, [r["swing_deg"] for r in log], color="tab:orange")
-    swing.axhline(10.0, color="k", ls="--", lw=0.8, label="bound")
-    swing.set_xlabel("simulated time [s]")
-    swing.set_ylabel("load swing [deg]")
-    swing.legend()
-    save_png(fig, target)

@@ -26,11 +26,15 @@ def check_png_target(target: str | Path) -> Path:
     return target
 
 
-def save_png(fig, target: str | Path) -> None:
-    """Lay out ``fig``, render it to PNG in memory, write it atomically and close it."""
+def save_png(fig, target: str | Path, tight_box: bool = False) -> None:
+    """Lay out ``fig``, render it to PNG in memory, write it atomically and close it.
+
+    ``tight_box``: keep the figure's own layout and let the saved box grow to take in artists
+    outside the axes (legends below them) instead of ``tight_layout``."""
     plt = pyplot()
-    fig.tight_layout()
+    if not tight_box:
+        fig.tight_layout()
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
+    fig.savefig(buffer, format="png", bbox_inches="tight" if tight_box else None)
     plt.close(fig)
     write_bytes_atomic(target, buffer.getvalue())

@@ -172,7 +172,8 @@ def run_plan(args: argparse.Namespace) -> int:
 
             plot_plan(outputs.staged("plot"), world.raw, world.inflated, roadmap, path, start,
                       goal, title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, "
-                                  f"{rule}, path {path.length:.2f} m")
+                                  f"{rule}, path {path.length:.2f} m",
+                      robot_radius=world.robot_radius)
         outputs.commit()
     for name in ("out", "plot"):
         if name in outputs:

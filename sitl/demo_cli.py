@@ -25,6 +25,7 @@ def run_demo(args: argparse.Namespace) -> int:
     from cargo_prm.missions import write_mission
     from sitl.cli import make_autopilot
     from urban.fly_cli import plan_mission
+    from urban.plot import scene_buildings
 
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
@@ -43,7 +44,7 @@ def run_demo(args: argparse.Namespace) -> int:
     thread.start()
     try:
         summary = fly_mission(f"tcp:127.0.0.1:{port}", mission, args.out / "telemetry.csv",
-                              args.out / "flight.png")
+                              args.out / "flight.png", buildings=scene_buildings(None, home))
     finally:
         stop.set()
         thread.join(timeout=5)

@@ -115,3 +115,34 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     top.set_ylabel("north [m]")
     top.set_title(title, fontsize=9)
     save_png(fig, target)
+
+
+class SceneBuildings:
+    """A scene's buildings in ENU metres relative to a mission's home (for flight.png).
+
+    Args:
+        checker: the scene's checker (its mesh and Open3D ray caster).
+        home: WGS84 latitude, longitude (degrees) and altitude AMSL (m) of the mission's home.
+    """
+
+    def __init__(self, checker: UrbanChecker, home: tuple[float, float, float]) -> None:
+        from cargo_prm.missions.geo import geodetic_to_enu
+
+        self.checker = checker
+        self.offset = np.asarray(geodetic_to_enu(home[0], home[1], home[2],
+                                                 *checker.scene.origin)).reshape(-1)[:2]
+
+    def footprints(self) -> tuple[np.ndarray, np.ndarray]:
+        tris, heights = _footprints(self.checker)
+        return tris - self.offset, heights
+
+    def roof_heights(self, xy: np.ndarray) -> np.ndarray:
+        return roof_profile(self.checker, np.asarray(xy, dtype=float) + self.offset)
+
+
+def scene_buildings(scene_path: str | FilePath | None, home: tuple[float, float, float]
+                    ) -> SceneBuildings:
+    """:class:`SceneBuildings` of the scene at ``scene_path`` (default: the shipped downtown)."""
+    from urban.world import UrbanWorld
+
+    return SceneBuildings(UrbanWorld.load(scene_path).checker, home)
