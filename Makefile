@@ -35,9 +35,18 @@ test: setup
 lint: setup
 	$(BIN)/ruff check .
 
+# bench_compiled.py compiles tools/ompl_harness.cpp against Debian's OMPL and FCL (C++):
+# installed here when missing (as root); never a runtime dependency.
+BENCH_DEBS := libompl-dev libfcl-dev g++
+
 bench: setup
+	@if [ "$$(id -u)" = 0 ] && ! dpkg -s $(BENCH_DEBS) >/dev/null 2>&1; then \
+		echo "installing $(BENCH_DEBS) (the compiled OMPL comparison)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(BENCH_DEBS); \
+	fi
 	$(BIN)/python tools/bench_prm.py
 	$(BIN)/python tools/bench_urban.py
+	$(BIN)/python tools/bench_compiled.py
 
 table: setup
 	$(BIN)/python tools/table_connection_distance.py

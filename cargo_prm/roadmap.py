@@ -201,9 +201,25 @@ class Roadmap:
                           memory_limit=memory_limit)
         return roadmap
 
+    @classmethod
+    def from_nodes(cls, space: Space, planner: LocalPlanner, nodes: np.ndarray, *,
+                   connection_distance: float | None = None, k: int | None = None,
+                   meta: dict | None = None, progress: Progress | None = None) -> Roadmap:
+        """A roadmap on given free configurations ``nodes`` (n, d) instead of sampled ones,
+        connected by the same rule and planner as :meth:`build` (seed recorded as 0)."""
+        nodes = np.atleast_2d(np.asarray(nodes, dtype=float))
+        params = RoadmapParams(
+            connection_distance=math.inf if connection_distance is None else connection_distance,
+            k=k, seed=0)
+        roadmap = cls.empty(space, planner, params)
+        roadmap.meta = dict(meta or {})
+        roadmap.add_nodes(len(nodes), planner, progress=progress, nodes=nodes)
+        return roadmap
+
     def add_nodes(
         self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None,
         progress: Progress | None = None, memory_limit: float | None = None,
+        nodes: np.ndarray | None = None,
     ) -> np.ndarray:
         """Sample ``n`` more free nodes and connect them to the roadmap; returns their indices.
 
@@ -212,6 +228,8 @@ class Roadmap:
         edge validation. A build estimated to need more than ``memory_limit`` bytes (default:
         the memory available) is refused with the estimate before the big arrays exist: once
         from the node count (before sampling), once from the counted candidate pairs.
+        ``nodes`` (n, d): connect these configurations instead of sampling (they must be free;
+        OMPL's ``addMilestone`` for a batch), e.g. to compare planners on the same samples.
         """
         self._check_planner(planner)
         if rng is None:
@@ -221,7 +239,10 @@ class Roadmap:
         check_fits(self.estimate_build_bytes(total_nodes, 0), self._what(total_nodes),
                    "use fewer --nodes", limit)
         t0 = time.perf_counter()
-        new = sample_free(self.space, planner, n, rng, progress=progress)
+        if nodes is None:
+            new = sample_free(self.space, planner, n, rng, progress=progress)
+        else:
+            new = np.asarray(nodes, dtype=float).reshape(n, self.space.dim)
         t1 = time.perf_counter()
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
