@@ -92,6 +92,18 @@ class StraightLine:
             ok[idx] = self.checker.segments_free(a[idx], b[idx])
         return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))
 
+    def connect_indexed(self, nodes: np.ndarray, pairs: np.ndarray) -> EdgeBatch:
+        """``connect(nodes[pairs[:, 0]], nodes[pairs[:, 1]])`` for (n, d) nodes and (m, 2) index
+        pairs; a checker with ``segments_free_indexed`` (free, Euclidean length) answers without
+        gathered copies of the ends when that length is the space's metric (unit weights, 2-D)
+        and no ``max_distance`` is set."""
+        fused = getattr(self.checker, "segments_free_indexed", None)
+        if fused is not None and self.max_distance is None and self.space.dim == 2 \
+                and np.all(self.space.weights == 1.0):
+            ok, cost = fused(nodes, pairs)
+            return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))
+        return self.connect(nodes[pairs[:, 0]], nodes[pairs[:, 1]])
+
     def fingerprint(self) -> str:
         text = f"StraightLine(max_distance={self.max_distance})|{self.checker.fingerprint()}"
         return hashlib.sha256(text.encode()).hexdigest()[:32]

@@ -247,7 +247,11 @@ class Roadmap:
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
         with resolve(progress).task("finding candidate pairs", unit="pairs") as task:
-            n_pairs = self.count_candidates(first_new)
+            n_new, k = total_nodes - first_new, self.params.k
+            most = n_new * (n_new - 1) // 2 + n_new * first_new if k is None else n_new * k
+            # counting costs a KD-tree pass: only when even every pair might not fit
+            n_pairs = most if self.estimate_build_bytes(total_nodes, most) <= limit \
+                else self.count_candidates(first_new)
             check_fits(self.estimate_build_bytes(total_nodes, n_pairs),
                        f"{self._what(total_nodes)}: {n_pairs:,} candidate edges,",
                        "use fewer --nodes, a shorter --connection-distance or --k", limit)
@@ -288,9 +292,11 @@ class Roadmap:
         d = self.space.dim
         return float(n_nodes) * (d + 1) * BYTES_PER_NODE_DIM + float(n_pairs) * BYTES_PER_PAIR
 
-    def count_candidates(self, first_new: int) -> int:
-        """How many candidate pairs :meth:`_candidate_pairs` will return at most (counted on
-        KD-trees without listing them; for ``k`` nearest, the bound ``k`` per new node)."""
+    def count_candidates(self, first_new: int, sample: int = 2048) -> int:
+        """About how many candidate pairs :meth:`_candidate_pairs` will return (an upper bound
+        for ``k`` nearest: ``k`` per new node). For the radius rule the neighbours within the
+        distance are counted on the KD-tree for ``sample`` of the new nodes (all of them when
+        fewer) and scaled to all, without listing any pair."""
         r = self.params.connection_distance
         pts = self.space.scaled(self.nodes)
         n = len(pts)
@@ -301,11 +307,13 @@ class Roadmap:
             return n_new * min(self.params.k, n - 1)
         if not math.isfinite(r):
             return n_new * (n_new - 1) // 2 + n_new * first_new
-        new_tree = cKDTree(pts[first_new:])
-        within = (int(new_tree.count_neighbors(new_tree, r)) - n_new) // 2
-        if first_new > 0:
-            within += int(cKDTree(pts[:first_new]).count_neighbors(new_tree, r))
-        return within
+        tree = cKDTree(pts)
+        picked = np.arange(first_new, n)
+        if n_new > sample:
+            picked = np.random.default_rng(0).choice(picked, sample, replace=False)
+        within = tree.query_ball_point(pts[picked], r, return_length=True) - 1  # not itself
+        # each pair among new nodes is seen from both ends, a pair with an old node from one
+        return int(math.ceil(float(np.mean(within)) * n_new * (1.0 if first_new else 0.5)))
 
     def _candidate_pairs(self, first_new: int) -> np.ndarray:
         """Unordered candidate pairs (i < j) with at least one node index >= ``first_new``."""
@@ -356,7 +364,9 @@ class Roadmap:
         with resolve(progress).task("validating edges", total=m, unit="edges") as task:
             for lo in range(0, m, EDGE_BATCH):
                 sl = slice(lo, min(lo + EDGE_BATCH, m))
-                batch = planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
+                indexed = getattr(planner, "connect_indexed", None)  # optional fast path
+                batch = indexed(self.nodes, pairs[sl]) if indexed is not None else \
+                    planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
                 ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate
                 kept += int(np.count_nonzero(batch.ok))
                 task.update(sl.stop - sl.start, note=f"{kept:,} kept")

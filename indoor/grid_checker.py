@@ -80,6 +80,21 @@ class GridChecker:
         free[inside] = ~self._occ[iy, ix]
         return free
 
+    def segments_free_indexed(self, points: np.ndarray, pairs: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """Segments ``points[pairs[s, 0]] -> points[pairs[s, 1]]`` ((n, >=2) metres, (m, 2)
+        indices) -> (free bool (m,), Euclidean length in the plane, metres (m,)): the same
+        verdicts as :meth:`segments_free` without gathering the end points first."""
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        if self.compiled:
+            from indoor.grid_kernels import pairs_free_metres
+
+            pts = np.asarray(points, dtype=float)[:, :2]
+            return pairs_free_metres(self._occ, self._clearance, pts, pairs, self.grid.origin,
+                                     self.grid.resolution)
+        a, b = points[pairs[:, 0]], points[pairs[:, 1]]
+        return self.segments_free(a, b), np.hypot(*(b[:, :2] - a[:, :2]).T)
+
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(m, >=2) starts and ends (metres) -> bool (m,): True where no occupied cell touches the
         closed segment and both ends lie in the map."""

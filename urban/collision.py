@@ -88,6 +88,7 @@ class UrbanChecker:
         bvh.endModel()
         self._scene_obj = fcl.CollisionObject(bvh, fcl.Transform())
         self._request = fcl.CollisionRequest()
+        self._identity = fcl.Transform()
         self._raycast = o3d.t.geometry.RaycastingScene()
         self._raycast.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
                                     o3d.core.Tensor(scene.faces.astype(np.uint32)))
@@ -132,9 +133,13 @@ class UrbanChecker:
         return np.minimum(d, pts[:, 2] - self.scene.ground_z)
 
     # ------------------------------------------------------------------ FCL primitives
-    def _collides(self, shape, rotation: np.ndarray, translation: np.ndarray) -> bool:
+    def _collides(self, shape, rotation: np.ndarray | None, translation: np.ndarray | None
+                  ) -> bool:
+        """FCL: does ``shape`` at (rotation, translation) touch the scene? ``None`` for both:
+        the identity pose (one shared transform, no per-call construction)."""
         fcl = self._fcl
-        obj = fcl.CollisionObject(shape, fcl.Transform(rotation, translation))
+        tf = self._identity if rotation is None else fcl.Transform(rotation, translation)
+        obj = fcl.CollisionObject(shape, tf)
         self.fcl_calls += 1
         return fcl.collide(obj, self._scene_obj, self._request, fcl.CollisionResult()) > 0
 
@@ -161,12 +166,15 @@ class UrbanChecker:
         normal = np.cross(move, EZ)
         norm = np.linalg.norm(normal, axis=1)
         hit = np.zeros(len(a), dtype=bool)
-        eye = np.eye(3)
-        for i in np.flatnonzero(norm > 1e-9):  # vertical moves sweep no sheet
-            n = normal[i] / norm[i] * rc
-            quad = np.stack([a[i], b[i], b[i] - L * EZ, a[i] - L * EZ])
-            verts = np.concatenate([quad - n, quad + n])
-            hit[i] = self._collides(fcl.Convex(verts, 6, PRISM_FACES), eye, np.zeros(3))
+        idx = np.flatnonzero(norm > 1e-9)  # vertical moves sweep no sheet
+        if idx.size == 0:
+            return hit
+        # every prism's 8 vertices at once: the quad a, b, b - L, a - L offset by -n and +n
+        n = (normal[idx] / norm[idx, None] * rc)[:, None, :]
+        quad = np.stack([a[idx], b[idx], b[idx] - L * EZ, a[idx] - L * EZ], axis=1)
+        verts = np.concatenate([quad - n, quad + n], axis=1)
+        for row, i in enumerate(idx):
+            hit[i] = self._collides(fcl.Convex(verts[row], 6, PRISM_FACES), None, None)
         return hit
 
     def _poses_hit_fcl(self, p: np.ndarray) -> np.ndarray:

@@ -37,8 +37,10 @@ def test_candidate_pairs_are_counted_and_refused_past_the_limit():
     space, pl = planner()
     rm = Roadmap.build(space, pl, 2000, connection_distance=1.0)
     needed = rm.estimate_build_bytes(2000, rm.stats["candidates"])
-    # the count before listing equals the pairs then listed
-    assert rm.count_candidates(0) == rm.stats["candidates"]
+    # the count before listing equals the pairs then listed (all 2,000 nodes counted) ...
+    assert rm.count_candidates(0, sample=4096) == rm.stats["candidates"]
+    # ... and an estimate from 500 of them is within a few percent
+    assert rm.count_candidates(0, sample=500) == pytest.approx(rm.stats["candidates"], rel=0.05)
     node_only = rm.estimate_build_bytes(2000, 0)
     with pytest.raises(InputError,
                        match=r"connection distance 1: [0-9,]+ candidate edges, needs about"):

@@ -124,3 +124,23 @@ def test_long_batches_match_small_batches(compiled):
                             for i in range(0, 3000, 7)])
     assert np.array_equal(whole, parts)
     assert 0 < whole.sum() < len(whole)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    occ=arrays(bool, st.tuples(st.integers(1, 8), st.integers(1, 8))),
+    res=st.sampled_from([1.0, 0.1, 0.25]),
+    origin=st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
+    ends=st.lists(st.tuples(coord, coord), min_size=2, max_size=8),
+)
+def test_indexed_pairs_give_the_same_verdicts_and_lengths(occ, res, origin, ends):
+    """The roadmap's fused path (index pairs into the nodes) == gathered segments."""
+    grid = OccupancyMap(occ, res, origin)
+    pts = np.array(origin) + np.asarray(ends) * np.array([grid.width, grid.height])
+    i, j = np.triu_indices(len(pts), 1)
+    pairs = np.stack([i, j], axis=1)
+    for compiled in (True, False):
+        checker = GridChecker(grid, compiled=compiled)
+        ok, length = checker.segments_free_indexed(pts, pairs)
+        assert np.array_equal(ok, checker.segments_free(pts[i], pts[j]))
+        assert np.allclose(length, np.linalg.norm(pts[j] - pts[i], axis=1), rtol=1e-12)
