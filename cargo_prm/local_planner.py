@@ -93,14 +93,24 @@ class StraightLine:
         return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))
 
     def connect_indexed(self, nodes: np.ndarray, pairs: np.ndarray) -> EdgeBatch:
-        """``connect(nodes[pairs[:, 0]], nodes[pairs[:, 1]])`` for (n, d) nodes and (m, 2) index
-        pairs; a checker with ``segments_free_indexed`` (free, Euclidean length) answers without
-        gathered copies of the ends when that length is the space's metric (unit weights, 2-D)
-        and no ``max_distance`` is set."""
+        """``connect(nodes[pairs[:, 0]], nodes[pairs[:, 1]])`` for (n, d) free nodes (a
+        roadmap's) and (m, 2) index pairs. A checker with ``segments_free_indexed`` (free,
+        Euclidean length) answers without gathered copies of the ends when that length is the
+        space's metric (unit weights, 2-D) and no ``max_distance`` is set; one with
+        ``segments_free_from_free`` skips re-checking the (free) ends."""
         fused = getattr(self.checker, "segments_free_indexed", None)
         if fused is not None and self.max_distance is None and self.space.dim == 2 \
                 and np.all(self.space.weights == 1.0):
             ok, cost = fused(nodes, pairs)
+            return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))
+        from_free = getattr(self.checker, "segments_free_from_free", None)
+        if from_free is not None:  # roadmap nodes are free: only the sweep between them
+            a, b = nodes[pairs[:, 0]], nodes[pairs[:, 1]]
+            cost = self.space.distance(a, b)
+            ok = cost <= self.max_distance if self.max_distance is not None \
+                else np.ones(len(a), dtype=bool)
+            idx = np.flatnonzero(ok)
+            ok[idx] = from_free(a[idx], b[idx])
             return EdgeBatch(ok=ok, cost=cost, success_rate=ok.astype(float))
         return self.connect(nodes[pairs[:, 0]], nodes[pairs[:, 1]])
 

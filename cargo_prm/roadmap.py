@@ -243,6 +243,10 @@ class Roadmap:
             new = sample_free(self.space, planner, n, rng, progress=progress)
         else:
             new = np.asarray(nodes, dtype=float).reshape(n, self.space.dim)
+            bad = ~planner.checker.points_free(new)
+            if bad.any():  # edges are validated as moves between free nodes
+                raise InputError(f"{int(bad.sum())} of the {n} given nodes are not free "
+                                 f"configurations (the first: {new[np.argmax(bad)].tolist()})")
         t1 = time.perf_counter()
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)

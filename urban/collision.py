@@ -228,14 +228,23 @@ class UrbanChecker:
 
     def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(m, 3) starts and ends -> bool (m,): the whole straight move is collision-free."""
+        return self._segments_free(a, b, ends_known_free=False)
+
+    def segments_free_from_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`segments_free` for moves whose ends are known to be free configurations
+        (roadmap nodes): the end poses are not checked again, only the sweep between them."""
+        return self._segments_free(a, b, ends_known_free=True)
+
+    def _segments_free(self, a: np.ndarray, b: np.ndarray, ends_known_free: bool) -> np.ndarray:
         a = np.atleast_2d(np.asarray(a, dtype=float))[:, :3]
         b = np.atleast_2d(np.asarray(b, dtype=float))[:, :3]
         free = self._band_ok(a) & self._band_ok(b)  # the band is convex: ends suffice
         idx = np.flatnonzero(free)
         if idx.size == 0:
             return free
-        ends = self.points_free(np.concatenate([a[idx], b[idx]]))
-        idx = idx[ends[: idx.size] & ends[idx.size:]]
+        if not ends_known_free:
+            ends = self.points_free(np.concatenate([a[idx], b[idx]]))
+            idx = idx[ends[: idx.size] & ends[idx.size:]]
         free[:] = False
         if idx.size == 0:
             return free

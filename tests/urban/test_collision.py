@@ -95,3 +95,20 @@ def test_batches_equal_one_at_a_time(city_scene):
     pts = checker.space().sample(200, rng)
     one = np.array([checker.points_free(p[None])[0] for p in pts])
     assert np.array_equal(one, checker.points_free(pts))
+
+
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_moves_between_free_nodes_skip_the_end_checks_with_the_same_verdicts(city_scene,
+                                                                            fast_path):
+    checker = UrbanChecker(city_scene, band=BAND, fast_path=fast_path)
+    rng = np.random.default_rng(3)
+    pts = checker.space().sample(3000, rng)
+    free = pts[checker.points_free(pts)]
+    a, b = free[: len(free) // 2], free[len(free) // 2: 2 * (len(free) // 2)]
+    c0 = checker.fcl_calls
+    full = checker.segments_free(a, b)
+    c1 = checker.fcl_calls
+    assert 0 < full.sum() < len(full)  # both kinds of verdict occur
+    assert np.array_equal(checker.segments_free_from_free(a, b), full)
+    saved = (c1 - c0) - (checker.fcl_calls - c1)
+    assert saved > 0 if not fast_path else saved >= 0  # the end poses are not queried again
