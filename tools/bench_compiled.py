@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: cargo_prm against OMPL's C++ PRM with compiled validity checking, same samples.
 
-    python tools/bench_compiled.py [--seeds 5] [--urban-seeds 3] [--skip-urban] [--quick]
+    python tools/bench_compiled.py [--seeds 9] [--urban-seeds 5] [--skip-urban] [--quick]
         [--skip-python-ompl] [--json results.json]
 
 The C++ side is tools/ompl_harness.cpp, compiled here against Debian's libompl-dev and
@@ -285,8 +285,8 @@ def urban_case(nodes_n: int, radius: float, seeds: int) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5, help="indoor seeds per case (default 5)")
-    parser.add_argument("--urban-seeds", type=int, default=3, help="urban seeds (default 3)")
+    parser.add_argument("--seeds", type=int, default=9, help="indoor seeds per case (default 9)")
+    parser.add_argument("--urban-seeds", type=int, default=5, help="urban seeds (default 5)")
     parser.add_argument("--urban-nodes", type=int, default=5000, help="default 5000")
     parser.add_argument("--quick", action="store_true", help="only env2 and 1,000 urban nodes")
     parser.add_argument("--skip-urban", action="store_true")
