@@ -11,8 +11,10 @@ building surface and lies inside no building.
   parallelogram thickened by the cable radius, an FCL convex prism) - together with the end poses
   this is the whole swept volume, with no gaps between samples. ``fcl.continuousCollide`` is not
   used (it crashes on BVH models).
-* FCL on a mesh sees surfaces only, so "inside a building" comes from Open3D's
-  ``RaycastingScene.compute_occupancy`` (the buildings are closed meshes).
+* FCL on a mesh sees surfaces only, so "inside a building" comes from
+  :class:`urban.inside.InsideTest`: the winding number along a vertical ray, exact for closed
+  buildings that overlap, touch or nest (a parity test over the whole mesh, such as Open3D's
+  ``compute_occupancy``, calls a point inside two overlapping buildings free).
 * Batches of points first go through Open3D's distance query: a vehicle whose bounding ball
   around the cable's midpoint clears every surface (and is outside the buildings) is free without
   FCL; only the rest go to FCL. ``fast_path=False`` sends everything to FCL (used by the tests
@@ -92,6 +94,9 @@ class UrbanChecker:
         self._raycast.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
                                     o3d.core.Tensor(scene.faces.astype(np.uint32)))
         self._o3c = o3d.core
+        from urban.inside import InsideTest
+
+        self._inside = InsideTest(scene.vertices, scene.faces)
         text = (f"UrbanChecker|{scene.fingerprint()}|{self.vehicle}|{self.band}")
         self._fingerprint = hashlib.sha256(text.encode()).hexdigest()[:32]
         self.fcl_calls = 0
@@ -118,10 +123,11 @@ class UrbanChecker:
         return self._raycast.compute_distance(self._tensor(points)).numpy().astype(float)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
-        """(n, 3) -> bool, True inside a (closed) building mesh (Open3D ray parity)."""
+        """(n, 3) -> bool, True inside any (closed) building, overlapping, touching or nested
+        ones included (:class:`urban.inside.InsideTest`)."""
         if len(points) == 0:
             return np.zeros(0, dtype=bool)
-        return self._raycast.compute_occupancy(self._tensor(points)).numpy().astype(bool)
+        return self._inside(np.asarray(points, dtype=float))
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """(n, 3) -> signed distance to the nearest obstacle (buildings and the ground),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,9 +39,7 @@ class UrbanWorld:
         path = Path(scene_path) if scene_path is not None else default_scene_path()
         scene = load_scene(path)
         checker = UrbanChecker(scene, vehicle, band)
-        sidecar_path = path.with_suffix(".json")
-        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.is_file() else {}
-        return cls(scene, checker, StraightLine(checker.space(), checker), sidecar)
+        return cls(scene, checker, StraightLine(checker.space(), checker), scene.meta)
 
     def default_endpoints(self) -> tuple[np.ndarray, np.ndarray]:
         try:
@@ -53,13 +50,12 @@ class UrbanWorld:
                              "--start and --goal") from None
 
     def geo_to_enu(self, lat_lon_alt: np.ndarray) -> np.ndarray:
-        """WGS84 latitude, longitude (degrees) and altitude (metres AMSL) -> scene ENU."""
-        from cargo_prm.missions.geo import geodetic_to_enu
-
+        """WGS84 latitude, longitude (degrees) and altitude (metres AMSL) -> scene metres
+        (through the scene's frame: a local ENU plane or its projected CRS)."""
         lat, lon, alt = lat_lon_alt
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise InputError(f"latitude/longitude ({lat}, {lon}) out of range")
-        return geodetic_to_enu(lat, lon, alt, *self.scene.origin)[0]
+        return self.scene.geo_frame().from_geodetic(lat, lon, alt)[0]
 
     def meta(self) -> dict:
         v = self.checker.vehicle
@@ -67,6 +63,7 @@ class UrbanWorld:
             "robot": "urban",
             "scene": self.scene.source,
             "origin": list(self.scene.origin),
+            "crs": self.scene.crs,
             "ground_z": self.scene.ground_z,
             "alt_band": [self.checker.band.min_height, self.checker.band.max_height],
             "vehicle": {"quad_radius": v.quad_radius, "cable_length": v.cable_length,

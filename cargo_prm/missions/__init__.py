@@ -7,9 +7,17 @@ is atomic; every reader turns a corrupt or truncated file into a one-line
 """
 
 from cargo_prm.missions.io import read_mission, write_mission
-from cargo_prm.missions.model import Home, ItemKind, Mission, MissionItem, mission_from_enu_path
+from cargo_prm.missions.model import (
+    Geofence,
+    Home,
+    ItemKind,
+    Mission,
+    MissionItem,
+    mission_from_enu_path,
+)
 
 __all__ = [
+    "Geofence",
     "Home",
     "ItemKind",
     "Mission",

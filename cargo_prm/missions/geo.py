@@ -1,8 +1,27 @@
-"""ENU <-> WGS84 (pymap3d), vectorised over arrays. ENU: x east, y north, z up, metres."""
+"""Scene frames and WGS84, vectorised over arrays.
+
+Two ways a scene's metres are tied to the Earth:
+
+* :class:`LocalTangentFrame`: the scene is a local east-north-up (ENU) tangent plane at an
+  origin (x east, y north, z up, metres; pymap3d).
+* :class:`ProjectedFrame`: the scene's x and y are a projected coordinate reference system's
+  easting and northing (UTM, a national grid; metres) less those of the origin, and z is height
+  above the origin's altitude (pyproj). Grid north is not true north away from the central
+  meridian (grid convergence), so treating such a scene as ENU misplaces points by metres per
+  kilometre; this frame places them exactly as PROJ does.
+
+Both take and give altitudes in the datum of the origin's altitude (metres above mean sea level
+in cargo_prm's missions): ``to_geodetic`` adds the scene z to the origin's altitude.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import cached_property
+
 import numpy as np
+
+from cargo_prm.errors import InputError
 
 
 def enu_to_geodetic(e, n, u, lat0: float, lon0: float, alt0: float):
@@ -21,3 +40,95 @@ def geodetic_to_enu(lat, lon, alt, lat0: float, lon0: float, alt0: float) -> np.
     e, n, u = pymap3d.geodetic2enu(np.asarray(lat, float), np.asarray(lon, float),
                                    np.asarray(alt, float), lat0, lon0, alt0)
     return np.stack([np.atleast_1d(e), np.atleast_1d(n), np.atleast_1d(u)], axis=1)
+
+
+@dataclass(frozen=True)
+class LocalTangentFrame:
+    """A local ENU tangent plane at ``origin`` (lat, lon degrees WGS84, alt metres)."""
+
+    origin: tuple[float, float, float]
+
+    def to_geodetic(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, 3) scene metres -> latitude, longitude (degrees), altitude (metres), each (n,)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        lat, lon, alt = enu_to_geodetic(p[:, 0], p[:, 1], p[:, 2], *self.origin)
+        return np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
+
+    def from_geodetic(self, lat, lon, alt) -> np.ndarray:
+        """Latitude, longitude (degrees), altitude (metres) -> (n, 3) scene metres."""
+        return geodetic_to_enu(lat, lon, alt, *self.origin)
+
+    def describe(self) -> str:
+        return "local ENU tangent plane at the origin"
+
+
+def parse_crs(crs: str | int):
+    """A projected CRS in metres from an EPSG code (``32635``, ``"EPSG:32635"``) or a PROJ
+    string; :class:`InputError` naming what is wrong otherwise."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        parsed = CRS.from_user_input(crs)
+    except CRSError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else "unknown CRS"
+        raise InputError(f"crs {crs!r} is not a coordinate reference system pyproj knows "
+                         f"({first}); give an EPSG code such as \"EPSG:32632\" or a PROJ "
+                         "string") from None
+    if not parsed.is_projected:
+        raise InputError(f"crs {crs!r} is not a projected CRS; a scene in latitude/longitude "
+                         "degrees cannot be a mesh: give the projected CRS its metres are in")
+    units = {axis.unit_name for axis in parsed.axis_info[:2]}
+    if not units <= {"metre", "meter"}:
+        raise InputError(f"crs {crs!r} has axes in {', '.join(sorted(units))}; only metre "
+                         "grids are supported (convert the mesh, or use a metre CRS)")
+    return parsed
+
+
+@dataclass(frozen=True)
+class ProjectedFrame:
+    """Scene metres in a projected CRS, relative to the origin's grid position.
+
+    Attributes:
+        crs: EPSG code or PROJ string (as the sidecar gave it).
+        origin: (lat, lon degrees WGS84, alt metres) of scene (0, 0, 0).
+    """
+
+    crs: str
+    origin: tuple[float, float, float]
+
+    @cached_property
+    def _transformers(self):
+        from pyproj import Transformer
+
+        crs = parse_crs(self.crs)
+        forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+        inverse = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+        return forward, inverse
+
+    @cached_property
+    def grid_origin(self) -> tuple[float, float]:
+        """(easting, northing) of the origin in the CRS, metres."""
+        forward, _ = self._transformers
+        e, n = forward.transform(self.origin[1], self.origin[0], errcheck=True)
+        return float(e), float(n)
+
+    def to_geodetic(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, 3) scene metres -> latitude, longitude (degrees), altitude (metres), each (n,)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        _, inverse = self._transformers
+        e0, n0 = self.grid_origin
+        lon, lat = inverse.transform(p[:, 0] + e0, p[:, 1] + n0)
+        return np.atleast_1d(lat), np.atleast_1d(lon), self.origin[2] + p[:, 2]
+
+    def from_geodetic(self, lat, lon, alt) -> np.ndarray:
+        """Latitude, longitude (degrees), altitude (metres) -> (n, 3) scene metres."""
+        forward, _ = self._transformers
+        e0, n0 = self.grid_origin
+        e, n = forward.transform(np.atleast_1d(np.asarray(lon, float)),
+                                 np.atleast_1d(np.asarray(lat, float)))
+        u = np.atleast_1d(np.asarray(alt, float)) - self.origin[2]
+        return np.stack([np.asarray(e) - e0, np.asarray(n) - n0, u], axis=1)
+
+    def describe(self) -> str:
+        return f"projected CRS {self.crs}, relative to the origin's grid position"

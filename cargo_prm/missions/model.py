@@ -80,12 +80,41 @@ class MissionItem:
 
 
 @dataclass(frozen=True)
+class Geofence:
+    """Where the vehicle may fly: inclusion polygons and an altitude band.
+
+    Attributes:
+        polygons: inclusion polygons, each a tuple of (lat, lon) vertices in degrees (WGS84),
+            not closed (the last vertex is not the first repeated).
+        min_alt, max_alt: allowed altitude above home, metres (the band of the route).
+    """
+
+    polygons: tuple[tuple[tuple[float, float], ...], ...]
+    min_alt: float
+    max_alt: float
+
+    def __post_init__(self) -> None:
+        polygons = tuple(tuple((float(a), float(o)) for a, o in poly) for poly in self.polygons)
+        object.__setattr__(self, "polygons", polygons)
+        for poly in polygons:
+            if len(poly) < 3:
+                raise InputError("a geofence polygon needs at least three vertices")
+            for lat, lon in poly:
+                _check_position(lat, lon, 0.0, "geofence vertex")
+        if not (math.isfinite(self.min_alt) and math.isfinite(self.max_alt)
+                and self.min_alt < self.max_alt):
+            raise InputError(f"geofence altitude band must satisfy MIN < MAX, got "
+                             f"{self.min_alt}, {self.max_alt}")
+
+
+@dataclass(frozen=True)
 class Mission:
-    """Home plus items, in order."""
+    """Home plus items, in order, and an optional geofence."""
 
     home: Home
     items: tuple[MissionItem, ...] = field(default_factory=tuple)
     name: str = "cargo_prm mission"
+    fence: Geofence | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
@@ -135,30 +164,39 @@ def mission_from_enu_path(
     hold_s: float = 0.0,
     finish: str = "land",
     name: str = "cargo_prm mission",
+    frame=None,
+    land_z: float | None = None,
+    fence: Geofence | None = None,
 ) -> Mission:
     """A delivery mission along a planned path.
 
     Args:
-        waypoints_enu: (p, 3) path in the scene's ENU frame (metres, z up), start first.
+        waypoints_enu: (p, 3) path in the scene frame (metres, z up), start first.
         origin: WGS84 latitude, longitude (degrees) and altitude AMSL (metres) of the scene's
             (0, 0, 0).
         ground_z: scene z of the ground; home is on the ground below the start.
         hold_s: seconds to hover at the delivery point (0: no hold item).
         finish: ``"land"`` at the delivery point or ``"rtl"``.
+        frame: the scene frame's tie to WGS84 (:mod:`cargo_prm.missions.geo`: a
+            ``LocalTangentFrame`` or ``ProjectedFrame``); default: a local ENU plane at
+            ``origin``.
+        land_z: scene z of the surface the vehicle lands on at the goal (default: the ground);
+            the land item's altitude is that surface's height above home.
+        fence: a geofence to carry with the mission.
 
     Items: take-off to the start's height, a waypoint per path point after the start, an optional
     hold at the goal, then land or return to launch.
     """
-    from cargo_prm.missions.geo import enu_to_geodetic
+    from cargo_prm.missions.geo import LocalTangentFrame
 
     wps = np.asarray(waypoints_enu, dtype=float)
     if wps.ndim != 2 or wps.shape[1] != 3 or len(wps) < 2:
         raise InputError("a mission path needs at least two 3-D waypoints")
     if finish not in ("land", "rtl"):
         raise InputError(f"finish must be 'land' or 'rtl', not {finish!r}")
+    frame = frame if frame is not None else LocalTangentFrame(tuple(origin))
     home_enu = np.array([wps[0, 0], wps[0, 1], ground_z])
-    lat, lon, alt = enu_to_geodetic(np.r_[home_enu[0], wps[:, 0]], np.r_[home_enu[1], wps[:, 1]],
-                                    np.r_[home_enu[2], wps[:, 2]], *origin)
+    lat, lon, alt = frame.to_geodetic(np.vstack([home_enu, wps]))
     home = Home(float(lat[0]), float(lon[0]), float(alt[0]))
     rel = alt[1:] - alt[0]
     items = [MissionItem(ItemKind.TAKEOFF, float(lat[1]), float(lon[1]), float(rel[0]))]
@@ -168,7 +206,8 @@ def mission_from_enu_path(
     if hold_s > 0:
         items.append(MissionItem(ItemKind.HOLD, goal.lat, goal.lon, goal.alt, hold_s=hold_s))
     if finish == "land":
-        items.append(MissionItem(ItemKind.LAND, goal.lat, goal.lon, 0.0))
+        land_alt = 0.0 if land_z is None else float(land_z - ground_z)
+        items.append(MissionItem(ItemKind.LAND, goal.lat, goal.lon, land_alt))
     else:
         items.append(MissionItem(ItemKind.RTL, home.lat, home.lon, 0.0))
-    return Mission(home, tuple(items), name)
+    return Mission(home, tuple(items), name, fence)

@@ -27,6 +27,7 @@ def test_every_format_loads_to_the_same_enu_box(tmp_path, suffix):
         gl.export(path)
     else:
         mesh.export(path)
+    (tmp_path / "box.json").write_text(json.dumps({"up": "y" if suffix == ".glb" else "z"}))
     scene = load_scene(path)
     assert np.allclose(scene.bounds, [[0, 0, 0], [10, 20, 30]], atol=1e-5)
     assert scene.ground_z == pytest.approx(0.0)
@@ -56,7 +57,7 @@ def test_several_meshes_merge_into_one_model(tmp_path):
     other = _box()
     other.apply_translation((50.0, 0.0, 0.0))
     other.export(tmp_path / "annex.stl")
-    (tmp_path / "main.json").write_text(json.dumps({"meshes": ["annex.stl"]}))
+    (tmp_path / "main.json").write_text(json.dumps({"up": "z", "meshes": ["annex.stl"]}))
     scene = load_scene(tmp_path / "main.obj")
     assert len(scene.faces) == 24 and len(scene.buildings()) == 2
     assert scene.bounds[1, 0] == pytest.approx(60.0)
@@ -67,6 +68,8 @@ def test_bad_meshes_are_one_line_errors(tmp_path):
     (tmp_path / "empty.ply").write_bytes(b"")
     (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
     (tmp_path / "nan.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    for name in ("text", "empty", "flat", "nan"):
+        (tmp_path / f"{name}.json").write_text('{"up": "z"}')
     (tmp_path / "mesh.xyz").write_text("1 2 3\n")
     (tmp_path / "bad_side.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     (tmp_path / "bad_side.json").write_text("{not json")
