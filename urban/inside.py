@@ -106,7 +106,7 @@ class InsideTest:
         else:
             self._lo, span = np.zeros(2), np.ones(2)
         if cell is None:
-            cell = float(np.clip(np.sqrt(span[0] * span[1] / max(len(xy), 1)) * 2, 0.5, 50.0))
+            cell = float(np.clip(np.sqrt(span[0] * span[1] / max(len(xy), 1)) / 2, 0.25, 20.0))
         self.cell = cell
         self._shape = np.maximum(np.ceil(span / cell).astype(np.int64), 1)
         i0 = self._cell_index(lo)
