@@ -18,6 +18,7 @@ COMMANDS = {
     "indoor": ("indoor.cli", "plan on 2-D occupancy maps (PRM-SL)"),
     "roadmap": ("cargo_prm.roadmap_cli", "build and inspect roadmap files"),
     "urban": ("urban.cli", "plan through city meshes and write waypoint missions"),
+    "scene": ("urban.scene_cli", "make city scenes (from OpenStreetMap extracts)"),
     "mission": ("cargo_prm.mission_cli", "convert and inspect waypoint mission files"),
     "sitl": ("sitl.cli", "run the simulated MAVLink autopilot"),
     "fly": ("cargo_prm.fly_cli", "upload a mission to a MAVLink vehicle and fly it"),

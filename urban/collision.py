@@ -237,15 +237,33 @@ class UrbanChecker:
         free[:] = False
         if idx.size == 0:
             return free
+        free[idx] = self._sweeps_ok(a[idx], b[idx])
+        return free
+
+    def sweeps_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m, 3) starts and ends -> bool (m,): the whole vehicle moves straight from a to b
+        without touching or entering a building, with no altitude band and no ground test
+        (take-off and landing columns; ``a`` and ``b`` may be near the ground)."""
+        a = np.atleast_2d(np.asarray(a, dtype=float))[:, :3]
+        b = np.atleast_2d(np.asarray(b, dtype=float))[:, :3]
+        ends = self.hits_scene(np.concatenate([a, b]))
+        ok = ~(ends[: len(a)] | ends[len(a):]) & np.all(np.isfinite(a) & np.isfinite(b), axis=1)
+        idx = np.flatnonzero(ok)
+        if idx.size:
+            ok[idx] = self._sweeps_ok(a[idx], b[idx])
+        return ok
+
+    def _sweeps_ok(self, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
+        """Moves between poses that are themselves clear: True where the swept volume (quad
+        capsule, load capsule, cable sheet) touches nothing."""
         v = self.vehicle
-        sa, sb = a[idx], b[idx]
-        hard = np.ones(idx.size, dtype=bool)
+        hard = np.ones(len(sa), dtype=bool)
         if self.fast_path:
             # the move stays inside balls around the ends' cable midpoints that clear everything
             R = v.bounding_radius
             half = v.cable_length / 2 * EZ
             clear = self.surface_distance(np.concatenate([sa - half, sb - half])) - R
-            hard = clear[: idx.size] + clear[idx.size:] <= np.linalg.norm(sb - sa, axis=1)
+            hard = clear[: len(sa)] + clear[len(sa):] <= np.linalg.norm(sb - sa, axis=1)
         ok = ~hard
         h = np.flatnonzero(hard)
         if h.size:
@@ -256,5 +274,13 @@ class UrbanChecker:
             rest = rest[~hit_load]
             hit_sheet = self._cable_sheets_hit(sa[rest], sb[rest])
             ok[rest[~hit_sheet]] = True
-        free[idx] = ok
-        return free
+        return ok
+
+    def roof_below(self, points: np.ndarray) -> np.ndarray:
+        """(n, 3) -> (n,) scene z of the first building surface straight below each point
+        (Open3D ray cast), or NaN where only the ground lies below."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))[:, :3]
+        rays = np.concatenate([p, np.broadcast_to(-EZ, p.shape)], axis=1)
+        t = self._raycast.cast_rays(self._tensor(rays))["t_hit"].numpy().astype(float)
+        z = p[:, 2] - t
+        return np.where(np.isfinite(t) & (z > self.scene.ground_z + 1e-6), z, np.nan)
