@@ -61,7 +61,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--hold", type=non_negative_float, default=0.0,
                       help="seconds to hover at the delivery point (default 0)")
     plan.add_argument("--finish", choices=("land", "rtl"), default="land",
-                      help="land at the goal or return to launch (default land)")
+                      help="land at the goal or return to launch along the path reversed "
+                      "(default land)")
+    plan.add_argument("--land-on", choices=("ground", "roof"), default="ground",
+                      help="where the final descent at the goal ends: the ground, or the roof "
+                      "below the goal (default ground); the descent is checked either way")
     plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, .geojson")
     plan.add_argument("--plot", type=Path, help="picture of the plan (.png)")
     add_quiet_argument(plan)
@@ -91,7 +95,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
-    from cargo_prm.missions import mission_from_enu_path, write_mission
+    from cargo_prm.missions import write_mission
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
     from urban.collision import AltitudeBand
@@ -109,9 +113,12 @@ def run_plan(args: argparse.Namespace) -> int:
     print(f"scene     {world.scene.name}: {len(world.scene.faces)} triangles, origin "
           f"{world.scene.origin[0]:.5f}, {world.scene.origin[1]:.5f}, band "
           f"{band.min_height:g}-{band.max_height:g} m", flush=True)
+    if args.out is not None:
+        world.scene.geo_frame()  # a mission needs a geo-referenced scene: refuse before work
     start, goal = _endpoints(args, world)
     _check_endpoint(world, start, "start")
     _check_endpoint(world, goal, "goal")
+    land_z = _check_flown_ends(world, start, goal, args)
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
     planner = world.planner
     if args.roadmap is not None and args.roadmap.exists():
@@ -142,9 +149,10 @@ def run_plan(args: argparse.Namespace) -> int:
               f"{t_query * 1e3:.1f} ms")
     print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m")
     if args.out is not None:
-        mission = mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
-                                        hold_s=args.hold, finish=args.finish,
-                                        name=f"{world.scene.name} delivery")
+        from urban.delivery import delivery_mission
+
+        mission = delivery_mission(world, path.waypoints, hold_s=args.hold, finish=args.finish,
+                                   land_z=land_z)
         write_mission(args.out, mission)
         print(f"wrote     {args.out} ({len(mission.items)} items)")
     if args.plot is not None:
@@ -155,6 +163,20 @@ def run_plan(args: argparse.Namespace) -> int:
                               f"{path.length:.0f} m")
         print(f"wrote     {args.plot}")
     return 0
+
+
+def _check_flown_ends(world, start: np.ndarray, goal: np.ndarray,
+                      args: argparse.Namespace) -> float | None:
+    """Take-off column at the start and (when landing at the goal) the final descent, for the
+    whole vehicle; returns the landing surface's scene z (None for a return to launch)."""
+    from urban.flight_checks import check_landing, check_takeoff
+
+    if args.finish == "rtl" and args.land_on == "roof":
+        raise InputError("--land-on roof needs --finish land (a return to launch lands at home)")
+    check_takeoff(world.checker, start)
+    if args.finish == "rtl":
+        return None
+    return check_landing(world.checker, goal, args.land_on)
 
 
 def _enu(point: np.ndarray) -> str:

@@ -47,9 +47,10 @@ def run_fly(args: argparse.Namespace) -> int:
 def plan_mission(scene, start, goal, hold: float = 0.0):
     import numpy as np
 
-    from cargo_prm.missions import mission_from_enu_path
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
+    from urban.delivery import delivery_mission
+    from urban.flight_checks import check_flown_ends
     from urban.world import UrbanWorld
 
     world = UrbanWorld.load(scene)
@@ -57,7 +58,7 @@ def plan_mission(scene, start, goal, hold: float = 0.0):
     s = np.asarray(start, float) if start is not None else (s if s is not None else
                                                              world.default_endpoints()[0])
     g = np.asarray(goal, float) if goal is not None else g
+    ends = check_flown_ends(world.checker, s, g)  # take-off column and descent, before work
     roadmap = Roadmap.build(world.space, world.planner, 5000, connection_distance=100.0, seed=0)
     path = query(roadmap, world.planner, s, g, smooth=True)
-    return mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
-                                 hold_s=hold)
+    return delivery_mission(world, path.waypoints, hold_s=hold, land_z=ends.land_z)

@@ -65,6 +65,8 @@ def test_bad_input_one_line_exit_2_no_output(tmp_path, capsys, monkeypatch, args
     text.write_text("hello\n")
     empty = tmp_path / "junk" / "empty.stl"
     empty.write_bytes(b"")
+    for sidecar in ("city.json", "empty.json"):
+        (tmp_path / "junk" / sidecar).write_text('{"up": "z"}')
     from urban.scene import load_scene
 
     scene = load_scene(DOWNTOWN)
