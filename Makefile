@@ -1,6 +1,7 @@
 # Two commands on a fresh machine:  make demo  |  make test
 # Each creates .venv on first use: torch==2.13.0 (CPU wheel) first, then the project and its
-# dev extra. As root, it installs Debian's libusb-1.0-0 (open3d needs it) when it is missing.
+# dev extra. As root, it installs Debian's libusb-1.0-0 (open3d needs it) and proj-data (the
+# EGM96 geoid grid for GeoJSON's ellipsoidal heights) when they are missing.
 
 VENV ?= .venv
 PYTHON ?= python3
@@ -13,6 +14,10 @@ $(STAMP): pyproject.toml
 	@if [ "$$(id -u)" = 0 ] && [ -z "$$($(PYTHON) -c 'import ctypes.util as u; print(u.find_library("usb-1.0") or "")')" ]; then \
 		echo "installing libusb-1.0-0 (needed by open3d)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
+	fi
+	@if [ "$$(id -u)" = 0 ] && [ ! -f /usr/share/proj/egm96_15.gtx ]; then \
+		echo "installing proj-data (EGM96 geoid grid)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq proj-data; \
 	fi
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip

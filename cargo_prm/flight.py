@@ -29,6 +29,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         t0 = time.monotonic()
         link.upload_mission(items)
         upload_s = time.monotonic() - t0
+        fence = link.upload_fence(mission.fence) if mission.fence is not None else None
         takeoff = next((it.alt for it in mission.items if it.kind is ItemKind.TAKEOFF), 10.0)
         if ardupilot:
             link.set_mode(4)  # GUIDED: take off, then AUTO
@@ -69,6 +70,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
     flown = _enu_track(log, home)
     summary = {
         "upload_s": upload_s,
+        "fence_uploaded": fence,
         "flight_wall_s": flight_s,
         "items": len(mission.items),
         "reached": len(state["reached"]),

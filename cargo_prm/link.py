@@ -125,6 +125,13 @@ class Link:
                                                                           strict=True)):
                 raise LinkError("the mission read back from the vehicle differs from the upload")
 
+    def upload_fence(self, fence) -> bool:
+        """Upload a Geofence as the fence list where the vehicle supports fences (False where
+        it does not); see :mod:`cargo_prm.missions.fence_items`."""
+        from cargo_prm.missions.fence_items import upload_fence
+
+        return upload_fence(self, fence)
+
     def _serve_items(self, items, mission_type, timeout):
         """Answer item requests until the vehicle's MISSION_ACK. When the vehicle falls silent
         after the last item (its ACK lost), send that item again, up to ``retries`` times;

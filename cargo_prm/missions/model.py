@@ -86,12 +86,13 @@ class Geofence:
     Attributes:
         polygons: inclusion polygons, each a tuple of (lat, lon) vertices in degrees (WGS84),
             not closed (the last vertex is not the first repeated).
-        min_alt, max_alt: allowed altitude above home, metres (the band of the route).
+        min_alt, max_alt: allowed altitude above home, metres (the band of the route), or
+            None when the fence carries no band.
     """
 
     polygons: tuple[tuple[tuple[float, float], ...], ...]
-    min_alt: float
-    max_alt: float
+    min_alt: float | None = None
+    max_alt: float | None = None
 
     def __post_init__(self) -> None:
         polygons = tuple(tuple((float(a), float(o)) for a, o in poly) for poly in self.polygons)
@@ -101,7 +102,10 @@ class Geofence:
                 raise InputError("a geofence polygon needs at least three vertices")
             for lat, lon in poly:
                 _check_position(lat, lon, 0.0, "geofence vertex")
-        if not (math.isfinite(self.min_alt) and math.isfinite(self.max_alt)
+        if (self.min_alt is None) != (self.max_alt is None):
+            raise InputError("a geofence altitude band needs both MIN and MAX")
+        if self.min_alt is not None and not (
+                math.isfinite(self.min_alt) and math.isfinite(self.max_alt)
                 and self.min_alt < self.max_alt):
             raise InputError(f"geofence altitude band must satisfy MIN < MAX, got "
                              f"{self.min_alt}, {self.max_alt}")

@@ -5,6 +5,12 @@ Top level: ``fileType`` "Plan", ``version`` 1, ``groundStation``, ``mission``, `
 type ``SimpleItem`` with ``command``, ``frame`` (3 = global, altitude relative to home),
 ``params`` (7 numbers, NaN written as null), ``Altitude``, ``AltitudeMode`` (1 = relative),
 ``AMSLAltAboveTerrain`` (null), ``autoContinue`` and ``doJumpId``.
+
+``geoFence`` (version 2, as QGroundControl's GeoFenceController saves it): ``polygons`` of
+``{"version": 1, "inclusion": true, "polygon": [[lat, lon], ...]}`` and ``circles``. A QGC plan
+has no field for an altitude band (QGroundControl leaves it to vehicle parameters such as
+ArduPilot's FENCE_ALT_MAX); the mission's band travels in an extra key,
+``cargo_prm_altitude_band_m`` ``[min, max]`` above home, which QGroundControl ignores.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from cargo_prm.errors import InputError
 from cargo_prm.missions.model import (
     MAV_FRAME_GLOBAL,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    Geofence,
     Home,
     ItemKind,
     Mission,
@@ -70,7 +77,7 @@ def to_plan_dict(mission: Mission) -> dict:
     home = mission.home
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": _fence_dict(mission.fence),
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": 15,
@@ -85,6 +92,38 @@ def to_plan_dict(mission: Mission) -> dict:
         "rallyPoints": {"points": [], "version": 2},
         "version": 1,
     }
+
+
+BAND_KEY = "cargo_prm_altitude_band_m"
+
+
+def _fence_dict(fence: Geofence | None) -> dict:
+    out: dict = {"circles": [], "polygons": [], "version": 2}
+    if fence is None:
+        return out
+    out["polygons"] = [{"inclusion": True, "polygon": [[lat, lon] for lat, lon in poly],
+                        "version": 1} for poly in fence.polygons]
+    if fence.min_alt is not None:
+        out[BAND_KEY] = [fence.min_alt, fence.max_alt]
+    return out
+
+
+def _read_fence(doc: dict) -> Geofence | None:
+    fence = doc.get("geoFence")
+    if not isinstance(fence, dict) or fence.get("version") != 2:
+        return None  # QGroundControl ignores version 1 fences too
+    polygons = []
+    for poly in fence.get("polygons", []):
+        if not poly.get("inclusion", False):
+            raise InputError("exclusion geofence polygons are not supported (only inclusion)")
+        polygons.append(tuple((float(p[0]), float(p[1])) for p in poly["polygon"]))
+    if fence.get("circles"):
+        raise InputError("geofence circles are not supported (only inclusion polygons)")
+    if not polygons:
+        return None
+    band = fence.get(BAND_KEY)
+    lo, hi = (float(band[0]), float(band[1])) if band is not None else (None, None)
+    return Geofence(tuple(polygons), lo, hi)
 
 
 def write_plan(path: str | Path, mission: Mission) -> None:
@@ -106,11 +145,12 @@ def read_plan(path: str | Path) -> Mission:
         home = Home(hlat, hlon, halt)
         raw_items = mission["items"]
         items = [_read_item(raw, home) for raw in raw_items]
+        fence = _read_fence(doc)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise InputError(f"{path} is a malformed plan ({exc.__class__.__name__}: {exc})") from None
-    return Mission(home, tuple(items), path.stem)
+    return Mission(home, tuple(items), path.stem, fence)
 
 
 def _read_item(raw: dict, home: Home) -> MissionItem:

@@ -101,13 +101,41 @@ def test_wpl_loads_in_pymavlink(tmp_path, mission):
         assert wp.z == pytest.approx(item.alt, abs=1e-3)
 
 
-def test_geojson_positions_are_lon_lat_amsl(tmp_path, mission):
+def test_geojson_heights_are_ellipsoidal_as_rfc7946_says(tmp_path, mission):
+    from cargo_prm.missions.heights import default_geoid
+
+    geoid = default_geoid()
+    if geoid is None:
+        pytest.skip("no EGM96 grid installed (Debian proj-data); make setup installs it")
     write_mission(tmp_path / "m.geojson", mission)
     doc = json.loads((tmp_path / "m.geojson").read_text())
+    assert doc["heights"]["coordinates"] == "ellipsoidal" and "EGM96" in doc["heights"]["geoid"]
     route = next(f for f in doc["features"] if f["properties"]["role"] == "route")
-    lon, lat, alt = route["geometry"]["coordinates"][1]
+    lon, lat, h = route["geometry"]["coordinates"][1]
     assert (lat, lon) == (mission.items[1].lat, mission.items[1].lon)
-    assert alt == pytest.approx(mission.home.alt_amsl + mission.items[1].alt)
+    amsl = mission.home.alt_amsl + mission.items[1].alt
+    # EGM96 puts the geoid 47-48 m above the ellipsoid around Zurich (NGA's EGM96 tables)
+    assert 46.5 < h - amsl < 48.5
+    from pyproj import Transformer
+
+    shift = Transformer.from_pipeline(f"+proj=vgridshift +grids={geoid.grid} +multiplier=1")
+    assert h == pytest.approx(shift.transform(lon, lat, amsl)[2], abs=1e-6)
+    # the reader takes the altitudes from the properties: the round trip is exact
+    assert read_mission(tmp_path / "m.geojson").close_to(mission)
+
+
+def test_geojson_without_a_geoid_grid_says_its_heights_are_amsl(tmp_path, mission,
+                                                                 monkeypatch):
+    from cargo_prm.missions import heights
+
+    monkeypatch.setattr(heights, "default_geoid", lambda: None)
+    write_mission(tmp_path / "m.geojson", mission)
+    doc = json.loads((tmp_path / "m.geojson").read_text())
+    assert doc["heights"]["coordinates"] == "amsl" and "not the WGS 84" in doc["heights"]["note"]
+    route = next(f for f in doc["features"] if f["properties"]["role"] == "route")
+    assert route["geometry"]["coordinates"][1][2] == pytest.approx(
+        mission.home.alt_amsl + mission.items[1].alt)
+    assert read_mission(tmp_path / "m.geojson").close_to(mission)
 
 
 def test_kml_route_is_relative_to_ground(tmp_path, mission):

@@ -1,0 +1,55 @@
+"""Geofences: the .plan's geoFence as QGroundControl writes it, and the MAVLink fence items."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cargo_prm import InputError
+from cargo_prm.missions import Geofence, mission_from_enu_path, read_mission, write_mission
+from cargo_prm.missions.fence_items import fence_to_items, items_to_fence
+
+ORIGIN = (47.3769, 8.5417, 408.0)
+SQUARE = ((47.37, 8.53), (47.37, 8.55), (47.38, 8.55), (47.38, 8.53))
+
+
+def _mission(fence):
+    path = np.array([[0.0, 0.0, 30.0], [100.0, 0.0, 30.0]])
+    return mission_from_enu_path(path, ORIGIN, fence=fence)
+
+
+def test_plan_geofence_is_written_as_qgroundcontrol_writes_it_and_read_back(tmp_path):
+    mission = _mission(Geofence((SQUARE,), 10.0, 120.0))
+    write_mission(tmp_path / "m.plan", mission)
+    fence = json.loads((tmp_path / "m.plan").read_text())["geoFence"]
+    assert fence["version"] == 2 and fence["circles"] == []
+    (poly,) = fence["polygons"]
+    assert poly == {"inclusion": True, "polygon": [list(v) for v in SQUARE], "version": 1}
+    assert fence["cargo_prm_altitude_band_m"] == [10.0, 120.0]
+    back = read_mission(tmp_path / "m.plan")
+    assert back.fence == mission.fence
+
+
+def test_plan_without_fence_keeps_the_empty_geofence(tmp_path):
+    write_mission(tmp_path / "m.plan", _mission(None))
+    fence = json.loads((tmp_path / "m.plan").read_text())["geoFence"]
+    assert fence == {"circles": [], "polygons": [], "version": 2}
+    assert read_mission(tmp_path / "m.plan").fence is None
+
+
+def test_fence_items_round_trip_and_count_vertices():
+    fence = Geofence((SQUARE, SQUARE[:3]), 10.0, 50.0)
+    items = fence_to_items(fence)
+    assert [it["command"] for it in items] == [5001] * 7
+    assert [it["params"][0] for it in items] == [4.0] * 4 + [3.0] * 3
+    assert [it["seq"] for it in items] == list(range(7))
+    assert items_to_fence(items).polygons == fence.polygons
+    with pytest.raises(InputError, match="does not fit"):
+        items_to_fence(items[:5])
+
+
+def test_bad_fences_are_refused():
+    with pytest.raises(InputError, match="three vertices"):
+        Geofence((SQUARE[:2],))
+    with pytest.raises(InputError, match="MIN < MAX"):
+        Geofence((SQUARE,), 50.0, 10.0)
