@@ -122,6 +122,10 @@ class InsideTest:
         order = np.argsort(cells, kind="stable")
         self._cell_tris = tri[order]
         self._cell_start = np.searchsorted(cells[order], np.arange(self._shape.prod() + 1))
+        # highest triangle point per cell: a point above it has nothing above it to cross
+        top = np.max(np.stack([a[:, 2], b[:, 2], c[:, 2]], axis=1), axis=1) if len(a) else a
+        self._cell_top = np.full(self._shape.prod(), -np.inf)
+        np.maximum.at(self._cell_top, cells, top[tri])
 
     def _cell_index(self, xy: np.ndarray) -> np.ndarray:
         idx = np.floor((xy - self._lo) / self.cell).astype(np.int64)
@@ -139,6 +143,8 @@ class InsideTest:
         idx = np.flatnonzero(in_grid)
         ij = self._cell_index(p[idx, :2])
         cells = ij[:, 1] * self._shape[0] + ij[:, 0]
+        below = p[idx, 2] < self._cell_top[cells]
+        idx, cells = idx[below], cells[below]
         start = self._cell_start[cells]
         count = self._cell_start[cells + 1] - start
         csum = np.cumsum(count)
