@@ -71,14 +71,14 @@ def upload_fence(link, fence: Geofence, verify: bool = True) -> bool:
     """Upload ``fence`` as the vehicle's fence list (MAV_MISSION_TYPE_FENCE), verified by
     download. Returns False, uploading nothing, when the vehicle declares no fence support or
     answers MAV_MISSION_UNSUPPORTED; other refusals raise the link's error."""
-    from cargo_prm.link import LinkError
+    from cargo_prm.errors import CargoPrmError  # the link's errors derive from it
 
     if fence_supported(link) is False:
         return False
     try:
         link.upload_mission(fence_to_items(fence), mission_type=MAV_MISSION_TYPE_FENCE,
                             verify=verify)
-    except LinkError as exc:
+    except CargoPrmError as exc:
         if f"MAV_MISSION_RESULT {MAV_MISSION_UNSUPPORTED})" in str(exc):
             return False
         raise
