@@ -34,6 +34,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                           description="Build (or load) a 3-D roadmap in a city scene, plan from "
                           "start to goal, write the mission and a picture.")
     plan.add_argument("--scene", type=Path, help="scene mesh (.glb/.gltf/.obj/.stl/.ply/.off) "
+                      "or a shipped scene by name (downtown, helsinki, training_block) "
                       "with its sidecar (default: the shipped downtown)")
     start = plan.add_mutually_exclusive_group()
     start.add_argument("--start", type=vector(3, "E,N,U"),

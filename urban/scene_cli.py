@@ -37,9 +37,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                      help="drop footprints smaller than this, m^2 (default 1)")
     osm.add_argument("--name", help="scene name (default: the extract's name)")
     osm.add_argument("--default-start", type=vector(3, "E,N,U"),
-                     help="default start recorded in the sidecar, scene metres")
+                     help="default start recorded in the sidecar, scene metres (default: none)")
     osm.add_argument("--default-goal", type=vector(3, "E,N,U"),
-                     help="default goal recorded in the sidecar, scene metres")
+                     help="default goal recorded in the sidecar, scene metres (default: none)")
     osm.set_defaults(handler=run_from_osm)
 
 

@@ -22,6 +22,20 @@ def default_scene_path() -> Path:
     return scenes_dir() / DEFAULT_SCENE
 
 
+SHIPPED_SCENES = ("downtown", "helsinki", "training_block")
+
+
+def resolve_scene(scene: str | Path | None) -> Path:
+    """A scene file, or a shipped scene by name (``downtown``, ``helsinki``,
+    ``training_block``); None for the default (downtown)."""
+    if scene is None:
+        return default_scene_path()
+    path = Path(scene)
+    if not path.exists() and str(scene) in SHIPPED_SCENES:
+        return scenes_dir() / "urban" / f"{scene}.glb"
+    return path
+
+
 @dataclass(frozen=True)
 class UrbanWorld:
     scene: Scene
@@ -36,8 +50,7 @@ class UrbanWorld:
     @classmethod
     def load(cls, scene_path: str | Path | None = None, band: AltitudeBand | None = None,
              vehicle: VehicleVolume | None = None) -> UrbanWorld:
-        path = Path(scene_path) if scene_path is not None else default_scene_path()
-        scene = load_scene(path)
+        scene = load_scene(resolve_scene(scene_path))
         checker = UrbanChecker(scene, vehicle, band)
         return cls(scene, checker, StraightLine(checker.space(), checker), scene.meta)
 

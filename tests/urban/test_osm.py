@@ -169,3 +169,11 @@ def test_readme_real_city_example(tmp_path, capsys, monkeypatch):
     assert mission.fence is not None and len(mission.fence.polygons[0]) == 4
     assert (tmp_path / "out" / "helsinki.png").read_bytes()[:4] == b"\x89PNG"
     assert re.search(r"path\s+\d+ waypoints", text)
+
+
+def test_shipped_scenes_by_name():
+    from urban.world import resolve_scene
+
+    assert resolve_scene("helsinki") == HELSINKI
+    assert resolve_scene(None).name == "downtown.glb"
+    assert resolve_scene("no/such.glb").name == "such.glb"  # a path stays a path
