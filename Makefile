@@ -59,6 +59,9 @@ table: setup
 maps: setup
 	$(BIN)/python tools/make_indoor_maps.py
 	$(BIN)/python tools/make_city.py
+	$(BIN)/cargo-prm scene from-osm scenes/urban/osm/helsinki_centre.osm.pbf \
+		--out scenes/urban/helsinki.glb --ground-alt 10 --name helsinki \
+		--default-start=-367,-525,20 --default-goal 336,630,20
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

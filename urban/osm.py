@@ -317,7 +317,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
     if bbox is None:
         import shapely
 
-        w, s, e, n = shapely.union_all([f.lonlat for f in footprints]).bounds
+        w, s, e, n = shapely.total_bounds([f.lonlat for f in footprints])
         bbox = (s, w, n, e)
     lat0, lon0 = (bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2
     crs = crs or utm_crs(lat0, lon0)

@@ -7,7 +7,9 @@ geoid (:mod:`cargo_prm.missions.heights`). Where no geoid grid is installed, h s
 sea level and the file says so. Either way the collection's foreign member ``heights`` names
 what h is (``"ellipsoidal"`` or ``"amsl"``) and the geoid model used, and ``properties`` carry
 each altitude explicitly (``alt_amsl_m`` for home, ``alt_rel_home_m`` for items, plus
-``alt_ellipsoid_m`` when converted), which is what the reader uses.
+``alt_ellipsoid_m`` when converted), which is what the reader uses. A mission's geofence is a
+Polygon feature (``role`` ``"geofence"``, exterior ring counter-clockwise as RFC 7946
+recommends) with its altitude band above home in ``properties``.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 
 from cargo_prm.atomic import write_text_atomic
 from cargo_prm.errors import InputError
-from cargo_prm.missions.model import Home, ItemKind, Mission, MissionItem
+from cargo_prm.missions.model import Geofence, Home, ItemKind, Mission, MissionItem
 
 
 def _heights(mission: Mission) -> tuple[np.ndarray, np.ndarray | None, dict]:
@@ -74,6 +76,16 @@ def to_geojson_dict(mission: Mission) -> dict:
             "geometry": {"type": "Point", "coordinates": [item.lon, item.lat, float(h[index])]},
             "properties": props,
         })
+    if mission.fence is not None:
+        for poly in mission.fence.polygons:
+            ring = [[lon, lat] for lat, lon in poly]
+            features.append({
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]},
+                "properties": {"role": "geofence", "inclusion": True,
+                               "min_alt_rel_home_m": mission.fence.min_alt,
+                               "max_alt_rel_home_m": mission.fence.max_alt},
+            })
     return {"type": "FeatureCollection", "name": mission.name, "heights": heights,
             "features": features}
 
@@ -116,9 +128,17 @@ def read_geojson(path: str | Path) -> Mission:
                                      hold_s=float(props.get("hold_s", 0.0)),
                                      acceptance_radius=float(props.get("acceptance_radius_m",
                                                                        0.0))))
+        fences = [f for f in features if f["properties"].get("role") == "geofence"]
+        fence = None
+        if fences:
+            props = fences[0]["properties"]
+            fence = Geofence(tuple(tuple((float(p[1]), float(p[0]))
+                                         for p in f["geometry"]["coordinates"][0][:-1])
+                                   for f in fences),
+                             props.get("min_alt_rel_home_m"), props.get("max_alt_rel_home_m"))
     except InputError:
         raise
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise InputError(f"{path} is malformed mission GeoJSON ({exc.__class__.__name__}: "
                          f"{exc})") from None
-    return Mission(home, tuple(items), str(doc.get("name", path.stem)))
+    return Mission(home, tuple(items), str(doc.get("name", path.stem)), fence)

@@ -30,6 +30,17 @@ def test_plan_geofence_is_written_as_qgroundcontrol_writes_it_and_read_back(tmp_
     assert back.fence == mission.fence
 
 
+def test_geojson_carries_the_geofence_as_a_polygon(tmp_path):
+    mission = _mission(Geofence((SQUARE,), 10.0, 120.0))
+    write_mission(tmp_path / "m.geojson", mission)
+    doc = json.loads((tmp_path / "m.geojson").read_text())
+    (fence,) = [f for f in doc["features"] if f["properties"]["role"] == "geofence"]
+    ring = fence["geometry"]["coordinates"][0]
+    assert fence["geometry"]["type"] == "Polygon" and ring[0] == ring[-1] and len(ring) == 5
+    assert ring[0] == [SQUARE[0][1], SQUARE[0][0]]  # [lon, lat]
+    assert read_mission(tmp_path / "m.geojson").fence == mission.fence
+
+
 def test_plan_without_fence_keeps_the_empty_geofence(tmp_path):
     write_mission(tmp_path / "m.plan", _mission(None))
     fence = json.loads((tmp_path / "m.plan").read_text())["geoFence"]
