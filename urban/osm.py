@@ -284,8 +284,8 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
     """
     from pyproj import Transformer
 
-    from cargo_prm.atomic import write_bytes_atomic, write_text_atomic
     from cargo_prm.missions.geo import parse_crs
+    from cargo_prm.outputs import OutputFiles
 
     source, out = Path(source), Path(out)
     config = config or OsmImportConfig()
@@ -297,13 +297,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
         raise InputError(f"OpenStreetMap extract {source} does not exist")
     if out.suffix.lower() != ".glb":
         raise InputError(f"scene output {out} must end in .glb")
-    folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"cannot write {out}: folder {folder} does not exist")
-    import os
-
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"cannot write {out}: folder {folder} is not writable")
+    outputs = OutputFiles(scene=out, sidecar=out.with_suffix(".json"))  # checked before work
     if not math.isfinite(ground_alt):
         raise InputError("--ground-alt must be a number of metres above mean sea level")
 
@@ -364,6 +358,9 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
 
     gltf = np.column_stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]])  # ENU -> Y-up
     blob = trimesh.Trimesh(gltf, faces, process=False).export(file_type="glb")
-    write_bytes_atomic(out, blob)
-    write_text_atomic(out.with_suffix(".json"), json.dumps(sidecar, indent=2) + "\n")
+    with outputs:  # the scene and its sidecar appear together or not at all
+        outputs.staged("scene").write_bytes(blob)
+        outputs.staged("sidecar").write_text(json.dumps(sidecar, indent=2) + "\n",
+                                             encoding="utf-8")
+        outputs.commit()
     return summary
