@@ -46,6 +46,12 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"items     {len(mission.items)}; route {float(np.sum(legs)):.1f} m; altitude "
           f"{min(it.alt for it in mission.items):.1f} to "
           f"{max(it.alt for it in mission.items):.1f} m above home")
+    if mission.fence is not None:
+        band = ("" if mission.fence.min_alt is None else
+                f", {mission.fence.min_alt:g} to {mission.fence.max_alt:g} m above home")
+        sizes = ", ".join(str(len(p)) for p in mission.fence.polygons)
+        print(f"fence     {len(mission.fence.polygons)} inclusion polygon(s) of {sizes} "
+              f"vertices{band}")
     for index, item in enumerate(mission.items, start=1):
         extra = f", hold {item.hold_s:g} s" if item.hold_s > 0 else ""
         print(f"  {index:3d} {item.kind.value:<8} {item.lat:.7f}, {item.lon:.7f}, "

@@ -64,3 +64,11 @@ def test_bad_fences_are_refused():
         Geofence((SQUARE[:2],))
     with pytest.raises(InputError, match="MIN < MAX"):
         Geofence((SQUARE,), 50.0, 10.0)
+
+
+def test_mission_info_shows_the_fence(tmp_path, capsys):
+    from tests.cli_helpers import run
+
+    write_mission(tmp_path / "m.plan", _mission(Geofence((SQUARE,), 10.0, 120.0)))
+    code, out, _ = run(capsys, "mission", "info", str(tmp_path / "m.plan"))
+    assert code == 0 and "fence     1 inclusion polygon(s) of 4 vertices, 10 to 120 m" in out
