@@ -55,11 +55,8 @@ class Autopilot:
         self.vehicle = vehicle or Vehicle()
         self.checker = checker  # optional scene collision checker (scene ENU frame)
         self.scene_offset = np.zeros(3)  # home's position in the scene frame
-        if checker is not None:
-            import pymap3d
-
-            e, n, u = pymap3d.geodetic2enu(*self.config.home, *checker.scene.origin)
-            self.scene_offset = np.array([float(e), float(n), float(u)])
+        if checker is not None:  # through the scene's frame: a tangent plane or a projected CRS
+            self.scene_offset = checker.scene.geo_frame().from_geodetic(*self.config.home)[0]
         self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
                                                autoreconnect=True)
         self.store = mission_store.MissionStore(self._send)
@@ -398,12 +395,22 @@ class Autopilot:
         return (self.vehicle.mode == MODES["AUTO"] and self.current < len(items)
                 and items[self.current].command == mav.MAV_CMD_NAV_LAND)
 
+    def _scene_point(self, enu: np.ndarray) -> np.ndarray:
+        """The vehicle's position (ENU metres at home) in the scene's frame; for a scene in a
+        projected CRS through WGS84, since grid north is not true north."""
+        if not self.checker.scene.crs:
+            return enu + self.scene_offset
+        import pymap3d
+
+        lat, lon, alt = pymap3d.enu2geodetic(*enu, *self.config.home)
+        return self.checker.scene.geo_frame().from_geodetic(lat, lon, alt)[0]
+
     def _check_collision(self) -> None:
         v = self.vehicle
         if self.checker is None or v.landed or self.now - self._last_check < 0.05:
             return
         self._last_check = self.now
-        if self.checker.hits_scene((v.position + self.scene_offset)[None])[0]:
+        if self.checker.hits_scene(self._scene_point(v.position)[None])[0]:
             v.crashed = True
             v.armed = False
             v.landed = True
