@@ -151,9 +151,12 @@ def building_heights(tags: dict, config: OsmImportConfig) -> tuple[float, float,
 
 def read_footprints(path: Path, config: OsmImportConfig,
                     bbox: tuple[float, float, float, float] | None = None,
-                    summary: ImportSummary | None = None) -> list[Footprint]:
+                    summary: ImportSummary | None = None, progress=None) -> list[Footprint]:
     """Building footprints of an OSM file (any format libosmium reads), those touching ``bbox``
-    (S, W, N, E degrees) when given."""
+    (S, W, N, E degrees) when given; ``progress`` (:class:`cargo_prm.progress.Progress`) counts
+    the areas read."""
+    import contextlib
+
     import osmium
     import shapely
     from shapely.geometry import box
@@ -162,9 +165,12 @@ def read_footprints(path: Path, config: OsmImportConfig,
     wkb = osmium.geom.WKBFactory()
     clip = box(bbox[1], bbox[0], bbox[3], bbox[2]) if bbox is not None else None
     out: list[Footprint] = []
+    task = progress.task("reading areas", unit="areas") if progress is not None else None
 
     class Handler(osmium.SimpleHandler):
         def area(self, area) -> None:
+            if task is not None:
+                task.update(1)
             tags = area.tags
             key = next((k for k in BUILDING_KEYS if k in tags and tags[k] != "no"), None)
             if key is None:
@@ -188,7 +194,8 @@ def read_footprints(path: Path, config: OsmImportConfig,
                 summary.parts += 1
 
     try:
-        Handler().apply_file(str(path), locations=True, idx="flex_mem")
+        with task if task is not None else contextlib.nullcontext():
+            Handler().apply_file(str(path), locations=True, idx="flex_mem")
     except RuntimeError as exc:
         raise InputError(f"{path} is not a readable OpenStreetMap file ({exc})") from None
     return out
@@ -210,40 +217,20 @@ def _project(geom, transformer, e0: float, n0: float):
     return shapely.transform(geom, fn)
 
 
-def extrude(polygons_with_heights, config: OsmImportConfig,
-            summary: ImportSummary) -> tuple[np.ndarray, np.ndarray]:
+def extrude(polygons_with_heights, config: OsmImportConfig, summary: ImportSummary,
+            progress=None, total: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(shapely polygon in scene metres, min_height, height) -> one mesh of closed prisms:
     (n, 3) vertices (x east, y north, z up) and (m, 3) faces."""
-    import shapely
-    import trimesh
+    import contextlib
 
     verts, faces, offset = [], [], 0
-    for geom, base, height in polygons_with_heights:
-        geom = shapely.make_valid(geom) if not geom.is_valid else geom
-        polys = [g for g in getattr(geom, "geoms", [geom]) if g.geom_type == "Polygon"]
-        kept = False
-        for poly in polys:
-            if poly.area < config.min_area:
-                continue
-            poly = shapely.set_precision(poly, 1e-3)  # mm grid: no slivers from projection
-            if poly.is_empty or poly.geom_type != "Polygon" or poly.area < config.min_area:
-                continue
-            try:
-                mesh = trimesh.creation.extrude_polygon(poly, height - base, engine="earcut")
-            except Exception:  # a footprint earcut cannot triangulate
-                summary.skipped["bad_geometry"] += 1
-                continue
-            v = np.asarray(mesh.vertices, dtype=float)
-            v[:, 2] += base
-            verts.append(v)
-            faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
-            offset += len(v)
-            kept = True
-        if not kept:
-            summary.skipped["too_small"] += 1
-            continue
-        summary.buildings += 1
-        summary.max_height = max(summary.max_height, height)
+    task = (progress.task("extruding", total=total, unit="buildings") if progress is not None
+            else contextlib.nullcontext())
+    with task:
+        for geom, base, height in polygons_with_heights:
+            offset = _extrude_one(geom, base, height, config, summary, verts, faces, offset)
+            if progress is not None:
+                task.update(1)
     if not verts:
         raise InputError("the extract holds no buildings in the chosen area; check --bbox "
                          "(S,W,N,E in degrees) against the extract's area")
@@ -251,6 +238,41 @@ def extrude(polygons_with_heights, config: OsmImportConfig,
     all_faces = np.concatenate(faces)
     summary.triangles = len(all_faces)
     return vertices, all_faces
+
+
+def _extrude_one(geom, base: float, height: float, config: OsmImportConfig,
+                 summary: ImportSummary, verts: list, faces: list, offset: int) -> int:
+    """Extrude one footprint (its polygons) into ``verts``/``faces``; returns the new vertex
+    offset."""
+    import shapely
+    import trimesh
+
+    geom = shapely.make_valid(geom) if not geom.is_valid else geom
+    polys = [g for g in getattr(geom, "geoms", [geom]) if g.geom_type == "Polygon"]
+    kept = False
+    for poly in polys:
+        if poly.area < config.min_area:
+            continue
+        poly = shapely.set_precision(poly, 1e-3)  # mm grid: no slivers from projection
+        if poly.is_empty or poly.geom_type != "Polygon" or poly.area < config.min_area:
+            continue
+        try:
+            mesh = trimesh.creation.extrude_polygon(poly, height - base, engine="earcut")
+        except Exception:  # a footprint earcut cannot triangulate
+            summary.skipped["bad_geometry"] += 1
+            continue
+        v = np.asarray(mesh.vertices, dtype=float)
+        v[:, 2] += base
+        verts.append(v)
+        faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
+        offset += len(v)
+        kept = True
+    if not kept:
+        summary.skipped["too_small"] += 1
+        return offset
+    summary.buildings += 1
+    summary.max_height = max(summary.max_height, height)
+    return offset
 
 
 def _check_bbox(bbox) -> tuple[float, float, float, float] | None:
@@ -267,7 +289,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
                bbox: tuple[float, float, float, float] | None = None, crs: str | None = None,
                config: OsmImportConfig | None = None, name: str | None = None,
                extras: dict | None = None, command: str = "",
-               log=print) -> ImportSummary:
+               log=print, progress=None) -> ImportSummary:
     """Read an OSM extract and write ``out`` (.glb) and its sidecar ``out.json``.
 
     Args:
@@ -278,6 +300,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
         crs: projected CRS of the scene (default: the UTM zone of the centre).
         extras: more sidecar keys (``default_start``, ``default_goal``, ``description``).
         command: the command line, recorded in the provenance.
+        progress: a :class:`cargo_prm.progress.Progress` for the reading and extrusion.
 
     Raises:
         InputError: unreadable extract, a bad bbox, no buildings, or an unwritable output.
@@ -303,7 +326,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
 
     summary = ImportSummary()
     log(f"reading   {source} ...")
-    footprints = read_footprints(source, config, bbox, summary)
+    footprints = read_footprints(source, config, bbox, summary, progress)
     if not footprints:
         raise InputError(f"{source} holds no buildings"
                          + (" touching the --bbox" if bbox else "")
@@ -322,7 +345,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
     for f in footprints:
         summary.heights[f.source] += 1
     vertices, faces = extrude(((_project(f.lonlat, forward, e0, n0), f.min_height, f.height)
-                               for f in footprints), config, summary)
+                               for f in footprints), config, summary, progress, len(footprints))
     corners_e, corners_n = forward.transform([bbox[1], bbox[3], bbox[3], bbox[1]],
                                              [bbox[0], bbox[0], bbox[2], bbox[2]])
     ce, cn = np.asarray(corners_e) - e0, np.asarray(corners_n) - n0

@@ -6,7 +6,7 @@ import argparse
 import shlex
 from pathlib import Path
 
-from cargo_prm.cli_args import non_negative_float, positive_float, vector
+from cargo_prm.cli_args import add_quiet_argument, non_negative_float, positive_float, vector
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -40,10 +40,12 @@ def register(parser: argparse.ArgumentParser) -> None:
                      help="default start recorded in the sidecar, scene metres (default: none)")
     osm.add_argument("--default-goal", type=vector(3, "E,N,U"),
                      help="default goal recorded in the sidecar, scene metres (default: none)")
+    add_quiet_argument(osm)
     osm.set_defaults(handler=run_from_osm)
 
 
 def run_from_osm(args: argparse.Namespace) -> int:
+    from cargo_prm.cli_args import progress_of
     from urban.osm import OsmImportConfig, import_osm
 
     config = OsmImportConfig(args.level_height, args.default_height, args.min_area)
@@ -68,7 +70,7 @@ def run_from_osm(args: argparse.Namespace) -> int:
     command = " ".join(shlex.quote(p) for p in parts)
     summary = import_osm(args.extract, args.out, args.ground_alt,
                          tuple(args.bbox) if args.bbox is not None else None, args.crs,
-                         config, args.name, extras, command)
+                         config, args.name, extras, command, progress=progress_of(args))
     h = summary.heights
     skipped = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary.skipped.items() if v)
     print(f"buildings {summary.buildings} ({summary.parts} building:part), "
