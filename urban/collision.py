@@ -11,8 +11,10 @@ building surface and lies inside no building.
   parallelogram thickened by the cable radius, an FCL convex prism) - together with the end poses
   this is the whole swept volume, with no gaps between samples. ``fcl.continuousCollide`` is not
   used (it crashes on BVH models).
-* FCL on a mesh sees surfaces only, so "inside a building" comes from Open3D's
-  ``RaycastingScene.compute_occupancy`` (the buildings are closed meshes).
+* FCL on a mesh sees surfaces only, so "inside a building" comes from
+  :class:`urban.inside.InsideTest`: the winding number along a vertical ray, exact for closed
+  buildings that overlap, touch or nest (a parity test over the whole mesh, such as Open3D's
+  ``compute_occupancy``, calls a point inside two overlapping buildings free).
 * Batches of points first go through Open3D's distance query: a vehicle whose bounding ball
   around the cable's midpoint clears every surface (and is outside the buildings) is free without
   FCL; only the rest go to FCL. ``fast_path=False`` sends everything to FCL (used by the tests
@@ -93,6 +95,9 @@ class UrbanChecker:
         self._raycast.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
                                     o3d.core.Tensor(scene.faces.astype(np.uint32)))
         self._o3c = o3d.core
+        from urban.inside import InsideTest
+
+        self._inside = InsideTest(scene.vertices, scene.faces)
         text = (f"UrbanChecker|{scene.fingerprint()}|{self.vehicle}|{self.band}")
         self._fingerprint = hashlib.sha256(text.encode()).hexdigest()[:32]
         self.fcl_calls = 0
@@ -119,10 +124,11 @@ class UrbanChecker:
         return self._raycast.compute_distance(self._tensor(points)).numpy().astype(float)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
-        """(n, 3) -> bool, True inside a (closed) building mesh (Open3D ray parity)."""
+        """(n, 3) -> bool, True inside any (closed) building, overlapping, touching or nested
+        ones included (:class:`urban.inside.InsideTest`)."""
         if len(points) == 0:
             return np.zeros(0, dtype=bool)
-        return self._raycast.compute_occupancy(self._tensor(points)).numpy().astype(bool)
+        return self._inside(np.asarray(points, dtype=float))
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """(n, 3) -> signed distance to the nearest obstacle (buildings and the ground),
@@ -248,15 +254,33 @@ class UrbanChecker:
         free[:] = False
         if idx.size == 0:
             return free
+        free[idx] = self._sweeps_ok(a[idx], b[idx])
+        return free
+
+    def sweeps_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m, 3) starts and ends -> bool (m,): the whole vehicle moves straight from a to b
+        without touching or entering a building, with no altitude band and no ground test
+        (take-off and landing columns; ``a`` and ``b`` may be near the ground)."""
+        a = np.atleast_2d(np.asarray(a, dtype=float))[:, :3]
+        b = np.atleast_2d(np.asarray(b, dtype=float))[:, :3]
+        ends = self.hits_scene(np.concatenate([a, b]))
+        ok = ~(ends[: len(a)] | ends[len(a):]) & np.all(np.isfinite(a) & np.isfinite(b), axis=1)
+        idx = np.flatnonzero(ok)
+        if idx.size:
+            ok[idx] = self._sweeps_ok(a[idx], b[idx])
+        return ok
+
+    def _sweeps_ok(self, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
+        """Moves between poses that are themselves clear: True where the swept volume (quad
+        capsule, load capsule, cable sheet) touches nothing."""
         v = self.vehicle
-        sa, sb = a[idx], b[idx]
-        hard = np.ones(idx.size, dtype=bool)
+        hard = np.ones(len(sa), dtype=bool)
         if self.fast_path:
             # the move stays inside balls around the ends' cable midpoints that clear everything
             R = v.bounding_radius
             half = v.cable_length / 2 * EZ
             clear = self.surface_distance(np.concatenate([sa - half, sb - half])) - R
-            hard = clear[: idx.size] + clear[idx.size:] <= np.linalg.norm(sb - sa, axis=1)
+            hard = clear[: len(sa)] + clear[len(sa):] <= np.linalg.norm(sb - sa, axis=1)
         ok = ~hard
         h = np.flatnonzero(hard)
         if h.size:
@@ -267,5 +291,13 @@ class UrbanChecker:
             rest = rest[~hit_load]
             hit_sheet = self._cable_sheets_hit(sa[rest], sb[rest])
             ok[rest[~hit_sheet]] = True
-        free[idx] = ok
-        return free
+        return ok
+
+    def roof_below(self, points: np.ndarray) -> np.ndarray:
+        """(n, 3) -> (n,) scene z of the first building surface straight below each point
+        (Open3D ray cast), or NaN where only the ground lies below."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))[:, :3]
+        rays = np.concatenate([p, np.broadcast_to(-EZ, p.shape)], axis=1)
+        t = self._raycast.cast_rays(self._tensor(rays))["t_hit"].numpy().astype(float)
+        z = p[:, 2] - t
+        return np.where(np.isfinite(t) & (z > self.scene.ground_z + 1e-6), z, np.nan)

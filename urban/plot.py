@@ -49,8 +49,9 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     """Top view (footprints, roadmap, path) and along-track height profile (m above ground).
 
     ``finish`` draws the mission's ends in the profile: the vertical take-off from the ground
-    below the start, then ``"land"``: the vertical landing at the goal, ``"rtl"``: the straight
-    return at the goal's height to the start and the landing there; None: the path alone.
+    below the start, then ``"land"``: the vertical landing at the goal, ``"rtl"``: the return
+    along the path reversed (as :mod:`urban.delivery` writes it) and the landing at home; None:
+    the path alone.
     """
     target = check_png_target(target)
     plt = pyplot()
@@ -95,11 +96,14 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
         if finish == "land":
             side.plot([s[-1], s[-1]], [h1, 0], color="tab:purple", ls="--", lw=1.5,
                       label=f"landing at the goal from {h1:.0f} m")
-        elif finish == "rtl":
-            back = float(np.linalg.norm(path.waypoints[-1, :2] - path.waypoints[0, :2]))
-            side.plot([s[-1], s[-1] + back, s[-1] + back], [h1, h1, 0], color="tab:purple",
-                      ls="--", lw=1.5, label=f"return to launch ({back:.0f} m) and landing")
-            side.axvline(s[-1], color="0.4", lw=0.6, ls=":")
+        elif finish == "rtl":  # urban.delivery flies the path reversed, then lands at home
+            end = s_nodes[-1]
+            back_s = np.r_[end + (end - s_nodes[::-1]), 2 * end]
+            back_h = np.r_[path.waypoints[::-1, 2] - g, 0.0]
+            side.fill_between(2 * end - s, 0, roofs, color="0.6", step="mid")  # same roofs
+            side.plot(back_s, back_h, color="tab:purple", ls="--", lw=1.5,
+                      label="return to launch along the path reversed, landing at home")
+            side.axvline(end, color="0.4", lw=0.6, ls=":")
         band = checker.band
         side.axhspan(band.min_height, band.max_height, color="tab:green", alpha=0.06,
                      label="altitude band")

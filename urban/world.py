@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,20 @@ def default_scene_path() -> Path:
     return scenes_dir() / DEFAULT_SCENE
 
 
+SHIPPED_SCENES = ("downtown", "helsinki", "training_block")
+
+
+def resolve_scene(scene: str | Path | None) -> Path:
+    """A scene file, or a shipped scene by name (``downtown``, ``helsinki``,
+    ``training_block``); None for the default (downtown)."""
+    if scene is None:
+        return default_scene_path()
+    path = Path(scene)
+    if not path.exists() and str(scene) in SHIPPED_SCENES:
+        return scenes_dir() / "urban" / f"{scene}.glb"
+    return path
+
+
 @dataclass(frozen=True)
 class UrbanWorld:
     scene: Scene
@@ -37,12 +50,9 @@ class UrbanWorld:
     @classmethod
     def load(cls, scene_path: str | Path | None = None, band: AltitudeBand | None = None,
              vehicle: VehicleVolume | None = None) -> UrbanWorld:
-        path = Path(scene_path) if scene_path is not None else default_scene_path()
-        scene = load_scene(path)
+        scene = load_scene(resolve_scene(scene_path))
         checker = UrbanChecker(scene, vehicle, band)
-        sidecar_path = path.with_suffix(".json")
-        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.is_file() else {}
-        return cls(scene, checker, StraightLine(checker.space(), checker), sidecar)
+        return cls(scene, checker, StraightLine(checker.space(), checker), scene.meta)
 
     def default_endpoints(self) -> tuple[np.ndarray, np.ndarray]:
         try:
@@ -53,13 +63,12 @@ class UrbanWorld:
                              "--start and --goal") from None
 
     def geo_to_enu(self, lat_lon_alt: np.ndarray) -> np.ndarray:
-        """WGS84 latitude, longitude (degrees) and altitude (metres AMSL) -> scene ENU."""
-        from cargo_prm.missions.geo import geodetic_to_enu
-
+        """WGS84 latitude, longitude (degrees) and altitude (metres AMSL) -> scene metres
+        (through the scene's frame: a local ENU plane or its projected CRS)."""
         lat, lon, alt = lat_lon_alt
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise InputError(f"latitude/longitude ({lat}, {lon}) out of range")
-        return geodetic_to_enu(lat, lon, alt, *self.scene.origin)[0]
+        return self.scene.geo_frame().from_geodetic(lat, lon, alt)[0]
 
     def meta(self) -> dict:
         v = self.checker.vehicle
@@ -67,6 +76,7 @@ class UrbanWorld:
             "robot": "urban",
             "scene": self.scene.source,
             "origin": list(self.scene.origin),
+            "crs": self.scene.crs,
             "ground_z": self.scene.ground_z,
             "alt_band": [self.checker.band.min_height, self.checker.band.max_height],
             "vehicle": {"quad_radius": v.quad_radius, "cable_length": v.cable_length,
