@@ -28,7 +28,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     info = sub.add_parser("info", help="describe a roadmap file",
                           description="Print a roadmap file's header and graph statistics.")
     info.add_argument("file", type=Path, help="roadmap file (.npz)")
-    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.add_argument("--json", action="store_true",
+                      help="print JSON instead of text (default: text)")
     info.set_defaults(handler=run_info)
 
 
