@@ -41,6 +41,7 @@ EDGE_BATCH = 65_536  # candidate edges handed to the planner per call (bounds pe
 # office case (peak RSS over the arrays' count, rounded up): see estimate_build_bytes.
 BYTES_PER_NODE_DIM = 64
 BYTES_PER_PAIR = 160
+SMALL_BUILD_BYTES = 256 * 2**20  # a build that needs less is never refused (no system query)
 
 
 
@@ -234,8 +235,15 @@ class Roadmap:
         self._check_planner(planner)
         if rng is None:
             rng = np.random.default_rng([self.params.seed, len(self.nodes)])
-        limit = available_bytes() if memory_limit is None else memory_limit
         total_nodes = len(self.nodes) + n
+        n_new, k = total_nodes - len(self.nodes), self.params.k
+        most = n_new * (n_new - 1) // 2 + n_new * len(self.nodes) if k is None else n_new * k
+        if memory_limit is not None:
+            limit = memory_limit
+        elif self.estimate_build_bytes(total_nodes, most) <= SMALL_BUILD_BYTES:
+            limit = math.inf  # fits any machine: no need to read the system's figures
+        else:
+            limit = available_bytes()
         check_fits(self.estimate_build_bytes(total_nodes, 0), self._what(total_nodes),
                    "use fewer --nodes", limit)
         t0 = time.perf_counter()
@@ -251,8 +259,6 @@ class Roadmap:
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
         with resolve(progress).task("finding candidate pairs", unit="pairs") as task:
-            n_new, k = total_nodes - first_new, self.params.k
-            most = n_new * (n_new - 1) // 2 + n_new * first_new if k is None else n_new * k
             # counting costs a KD-tree pass: only when even every pair might not fit
             n_pairs = most if self.estimate_build_bytes(total_nodes, most) <= limit \
                 else self.count_candidates(first_new)
