@@ -81,32 +81,32 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
     act_time, calls = 0.0, 0
     shielded = hasattr(controller, "last_interventions")
     replaced, flying = 0, 0
-    flights = resolve(progress).task(f"{controller.name}: flying", total=n, unit="flights")
-    while not done.all():
-        t0 = time.perf_counter()
-        actions = controller.act(obs)
-        act_time += time.perf_counter() - t0
-        calls += 1
-        if shielded:  # count the steps of flights still under way only
-            replaced += int(controller.last_interventions[~done].sum())
-            flying += int((~done).sum())
-        actions[done] = 0.0
-        obs, _, ok, bad, trunc = sim.step(actions)
-        live = ~done
-        max_swing[live] = np.maximum(max_swing[live], sim.max_swing[live])
-        new_ok, new_bad = ok & live, bad & live
-        success |= new_ok
-        violation |= new_bad
-        t_goal[new_ok] = sim.t[new_ok]
-        residual[new_ok] = sim.residual_swing()[new_ok]
-        finished = new_ok | new_bad | (trunc & live)
-        done |= finished
-        flights.update(int(np.count_nonzero(finished)),
-                       note=f"simulated {float(sim.t.max()):.1f} s")
-        if not done[0] or not history:
-            history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
-                            float(sim.residual_swing()[0])))
-    flights.close()
+    with resolve(progress).task(f"{controller.name}: flying", total=n,
+                                unit="flights") as flights:
+        while not done.all():
+            t0 = time.perf_counter()
+            actions = controller.act(obs)
+            act_time += time.perf_counter() - t0
+            calls += 1
+            if shielded:  # count the steps of flights still under way only
+                replaced += int(controller.last_interventions[~done].sum())
+                flying += int((~done).sum())
+            actions[done] = 0.0
+            obs, _, ok, bad, trunc = sim.step(actions)
+            live = ~done
+            max_swing[live] = np.maximum(max_swing[live], sim.max_swing[live])
+            new_ok, new_bad = ok & live, bad & live
+            success |= new_ok
+            violation |= new_bad
+            t_goal[new_ok] = sim.t[new_ok]
+            residual[new_ok] = sim.residual_swing()[new_ok]
+            finished = new_ok | new_bad | (trunc & live)
+            done |= finished
+            flights.update(int(np.count_nonzero(finished)),
+                           note=f"simulated {float(sim.t.max()):.1f} s")
+            if not done[0] or not history:
+                history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
+                                float(sim.residual_swing()[0])))
     single = _single_robot_step_time(controller, obs[:1])
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
                             single, act_time / max(calls, 1), np.asarray(history), solve_s,
