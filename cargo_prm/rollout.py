@@ -1,17 +1,32 @@
 """PRM-RL's local planner: an edge a -> b is kept when the learned agent, started at a, reaches
-b in at least ``threshold`` of ``n_rollouts`` noisy rollouts without collision or constraint
-violation (Faust et al., 2018). All rollouts of all candidate edges step together: one loop
-over time, never over rollouts.
+b in enough of ``n_rollouts`` noisy rollouts without collision or constraint violation (Faust et
+al., 2018). All rollouts of all candidate edges step together: one loop over time, never over
+rollouts; robots that finished leave the batch when the simulator can drop them (``select``).
+
+Acceptance. With ``confidence=None`` an edge is kept when its observed success fraction is at
+least ``threshold`` (PRM-RL's rule). With ``confidence=c`` it is kept only when the one-sided
+Clopper-Pearson lower bound at level ``c`` on its success probability is at least ``threshold``:
+an edge whose true success probability is below ``threshold`` is then kept (a false accept)
+with probability at most ``1 - c``, whatever the edge. With N rollouts, k successes:
+``lower(k, N) = BetaInv(1 - c; k, N - k + 1)``; e.g. N = 30, c = 0.95 keeps an edge for 29/30
+or 30/30 successes at threshold 0.85 (bounds 0.851, 0.905) and refuses it for 28/30 (0.803).
+
+Noise per edge. A simulator that declares ``keyed_noise = True`` takes per-robot noise keys
+(:func:`cargo_prm.keyed_noise.edge_keys`: from the seed, the edge's end points and the rollout's
+number), so an edge's verdict does not depend on which other edges share its batch. Other
+simulators get one generator per chunk of edges (verdicts then depend on the chunking).
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
 from cargo_prm.collision import CollisionChecker
+from cargo_prm.keyed_noise import edge_keys
 from cargo_prm.local_planner import EdgeBatch
 from cargo_prm.space import Space
 
@@ -20,7 +35,11 @@ class BatchSimulator(Protocol):
     """B robots simulated together (robot side of PRM-RL)."""
 
     def reset(self, starts: np.ndarray, goals: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Place B robots at ``starts`` (B, d) with targets ``goals`` (B, d); returns obs."""
+        """Place B robots at ``starts`` (B, d) with targets ``goals`` (B, d); returns obs.
+
+        Simulators with ``keyed_noise = True`` also take ``keys=`` (B,) uint64 and draw each
+        robot's noise from its key alone. Optional ``select(keep)`` drops robots (indices, in
+        order) from the batch."""
         ...
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -42,19 +61,33 @@ class BatchPolicy(Protocol):
         ...
 
 
+def lower_confidence_bound(successes: np.ndarray, trials: int, confidence: float) -> np.ndarray:
+    """One-sided Clopper-Pearson lower bound on a success probability, (m,) -> (m,)."""
+    from scipy.stats import beta
+
+    k = np.asarray(successes, dtype=float)
+    with np.errstate(invalid="ignore"):
+        bound = beta.ppf(1.0 - confidence, k, trials - k + 1.0)
+    return np.where(k > 0, np.nan_to_num(bound, nan=0.0), 0.0)
+
+
 class PolicyRollout:
     """Local planner that validates edges by rolling out a policy.
 
     Args:
-        space, checker: configuration space and collision checker (every rollout state is
-            checked; node sampling and smoothing use the checker too).
+        space, checker: configuration space and collision checker (node sampling and smoothing
+            use the checker; every rollout state is checked too unless ``check_states`` is
+            False because the simulator reports contacts itself, exactly).
         make_simulator: ``batch -> BatchSimulator`` for that many robots.
         policy: the agent.
         n_rollouts: rollouts per edge.
-        threshold: minimum success rate to keep an edge.
+        threshold: minimum success rate (or its lower confidence bound) to keep an edge.
         max_distance: longest edge offered to the agent (its training range).
         seed: seed of the rollouts' noise; the same seed gives the same verdicts.
         max_batch: robots simulated at once (edges are chunked to respect it).
+        confidence: None for the bare fraction rule, else the level of the lower bound.
+        check_states: also test every rollout position with ``checker.points_free``.
+        progress: called as ``progress(edges_done, edges_in_call)`` after each chunk.
 
     Cost of an edge: mean flight time (s) of its successful rollouts.
     """
@@ -63,52 +96,88 @@ class PolicyRollout:
 
     def __init__(self, space: Space, checker: CollisionChecker, make_simulator, policy,
                  n_rollouts: int = 20, threshold: float = 0.9, max_distance: float = 15.0,
-                 seed: int = 0, max_batch: int = 4096, name: str = "policy") -> None:
+                 seed: int = 0, max_batch: int = 4096, name: str = "policy",
+                 confidence: float | None = None, check_states: bool = True,
+                 progress: Callable[[int, int], None] | None = None) -> None:
         self.space, self.checker = space, checker
         self.make_simulator, self.policy = make_simulator, policy
         self.n_rollouts, self.threshold = int(n_rollouts), float(threshold)
         self.max_distance, self.seed, self.max_batch = float(max_distance), int(seed), max_batch
         self.name = name
+        self.confidence = None if confidence is None else float(confidence)
+        self.check_states = bool(check_states)
+        self.progress = progress
+        self.rollout_steps = 0  # robot-steps simulated so far (for throughput figures)
 
     def fingerprint(self) -> str:
+        rule = "" if self.confidence is None else f",lcb{self.confidence}"
         text = (f"PolicyRollout({self.name},{self.n_rollouts},{self.threshold},"
-                f"{self.max_distance},{self.seed})|{self.checker.fingerprint()}")
+                f"{self.max_distance},{self.seed}{rule})|{self.checker.fingerprint()}")
         return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+    def accept(self, successes: np.ndarray) -> np.ndarray:
+        """bool (m,): keep edges with these success counts out of ``n_rollouts``."""
+        successes = np.asarray(successes)
+        if self.confidence is None:
+            return successes / self.n_rollouts >= self.threshold
+        return lower_confidence_bound(successes, self.n_rollouts,
+                                      self.confidence) >= self.threshold
 
     def connect(self, a: np.ndarray, b: np.ndarray) -> EdgeBatch:
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
         m = len(a)
-        rate = np.zeros(m)
+        wins = np.zeros(m, dtype=np.int64)
         cost = np.full(m, np.inf)
         reach = self.space.distance(a, b) <= self.max_distance
         edges = np.flatnonzero(reach)
         per_chunk = max(1, self.max_batch // self.n_rollouts)
         for lo in range(0, edges.size, per_chunk):
             chunk = edges[lo:lo + per_chunk]
-            rate[chunk], cost[chunk] = self._roll(a[chunk], b[chunk], lo)
-        ok = reach & (rate >= self.threshold)
+            wins[chunk], cost[chunk] = self._roll(a[chunk], b[chunk], lo)
+            if self.progress is not None:
+                self.progress(len(chunk), m)
+        if self.progress is not None and m > edges.size:
+            self.progress(m - edges.size, m)
+        rate = wins / self.n_rollouts
+        ok = reach & self.accept(wins)
         return EdgeBatch(ok=ok, cost=np.where(ok, cost, np.inf), success_rate=rate)
 
     def _roll(self, a: np.ndarray, b: np.ndarray, salt: int) -> tuple[np.ndarray, np.ndarray]:
         n = self.n_rollouts
         starts, goals = np.repeat(a, n, axis=0), np.repeat(b, n, axis=0)
-        rng = np.random.default_rng([self.seed, salt, len(a)])
-        sim = self.make_simulator(len(starts))
-        obs = sim.reset(starts, goals, rng)
-        finished = np.zeros(len(starts), dtype=bool)
-        success = np.zeros(len(starts), dtype=bool)
-        t_end = np.zeros(len(starts))
-        while not finished.all():
+        total = len(starts)
+        sim = self.make_simulator(total)
+        if getattr(sim, "keyed_noise", False):
+            obs = sim.reset(starts, goals, None, keys=edge_keys(self.seed, a, b, n))
+        else:
+            obs = sim.reset(starts, goals, np.random.default_rng([self.seed, salt, len(a)]))
+        can_drop = hasattr(sim, "select")
+        alive = np.arange(total)  # robot of each batch row
+        finished = np.zeros(total, dtype=bool)
+        success = np.zeros(total, dtype=bool)
+        t_end = np.zeros(total)
+        while alive.size:
             obs, done, ok, bad = sim.step(self.policy.act(obs))
-            hit = ~self.checker.points_free(sim.positions())
-            live = ~finished
-            success |= live & ok & ~hit
-            t_end[live & ok] = sim.elapsed()[live & ok]
-            finished |= live & (done | ok | bad | hit)
+            self.rollout_steps += alive.size
+            if self.check_states:
+                hit = ~self.checker.points_free(sim.positions())
+            else:
+                hit = np.zeros(alive.size, dtype=bool)
+            live = ~finished[alive]
+            win = live & ok & ~hit
+            success[alive[win]] = True
+            t_end[alive[win]] = sim.elapsed()[win]
+            end = live & (done | ok | bad | hit)
+            finished[alive[end]] = True
+            if can_drop and end.any():
+                keep = ~finished[alive]
+                sim.select(np.flatnonzero(keep))
+                alive, obs = alive[keep], obs[keep]
+            elif finished[alive].all():
+                break
         per_edge = success.reshape(len(a), n)
-        rate = per_edge.mean(axis=1)
         wins = per_edge.sum(axis=1)
-        total = np.where(per_edge, t_end.reshape(len(a), n), 0.0).sum(axis=1)
-        cost = np.where(wins > 0, total / np.maximum(wins, 1), np.inf)
-        return rate, cost
+        total_t = np.where(per_edge, t_end.reshape(len(a), n), 0.0).sum(axis=1)
+        cost = np.where(wins > 0, total_t / np.maximum(wins, 1), np.inf)
+        return wins, cost
