@@ -89,7 +89,9 @@ class PolicyRollout:
         check_states: also test every rollout position with ``checker.points_free``.
         progress: called as ``progress(edges_done, edges_in_call)`` after each chunk.
 
-    Cost of an edge: mean flight time (s) of its successful rollouts.
+    Cost of an edge: mean flight time (s) of its successful rollouts. An edge's rollouts stop
+    once it has more failures than the rule allows; ``success_rate`` of such a refused edge
+    counts its unfinished rollouts as failures (a lower bound). Kept edges ran all rollouts.
     """
 
     symmetric = False
@@ -123,6 +125,12 @@ class PolicyRollout:
         return lower_confidence_bound(successes, self.n_rollouts,
                                       self.confidence) >= self.threshold
 
+    def min_successes(self) -> int:
+        """Fewest successes out of ``n_rollouts`` that keep an edge (``n + 1``: none do)."""
+        ks = np.arange(self.n_rollouts + 1)
+        ok = np.flatnonzero(self.accept(ks))
+        return int(ok[0]) if ok.size else self.n_rollouts + 1
+
     def connect(self, a: np.ndarray, b: np.ndarray) -> EdgeBatch:
         a = np.atleast_2d(np.asarray(a, dtype=float))
         b = np.atleast_2d(np.asarray(b, dtype=float))
@@ -153,6 +161,11 @@ class PolicyRollout:
         else:
             obs = sim.reset(starts, goals, np.random.default_rng([self.seed, salt, len(a)]))
         can_drop = hasattr(sim, "select")
+        edge_of = np.repeat(np.arange(len(a)), n)
+        # an edge is decided as soon as it has more failures than acceptance allows: its
+        # other rollouts stop (their outcome cannot change the verdict)
+        need = self.min_successes()
+        failures = np.zeros(len(a), dtype=np.int64)
         alive = np.arange(total)  # robot of each batch row
         finished = np.zeros(total, dtype=bool)
         success = np.zeros(total, dtype=bool)
@@ -170,6 +183,14 @@ class PolicyRollout:
             t_end[alive[win]] = sim.elapsed()[win]
             end = live & (done | ok | bad | hit)
             finished[alive[end]] = True
+            lost = end & ~win
+            if lost.any():
+                np.add.at(failures, edge_of[alive[lost]], 1)
+                hopeless = failures > n - need
+                if hopeless.any():
+                    cut = hopeless[edge_of[alive]] & ~finished[alive]
+                    finished[alive[cut]] = True
+                    end = end | cut
             if can_drop and end.any():
                 keep = ~finished[alive]
                 sim.select(np.flatnonzero(keep))

@@ -45,6 +45,22 @@ def export_sb3_actor(model, hidden: list[int]):
     return actor
 
 
+def import_into_sb3(model, actor) -> None:
+    """Copy a :func:`build_actor` module into an SB3 DDPG, TD3 or SAC model's actor (the
+    inverse of :func:`export_sb3_actor`), so that ``model.predict(obs, deterministic=True)``
+    computes the same actions."""
+    import torch.nn as nn
+
+    dst = model.actor
+    if hasattr(dst, "latent_pi"):
+        targets = [m for m in dst.latent_pi if isinstance(m, nn.Linear)] + [dst.mu]
+    else:
+        targets = [m for m in dst.mu if isinstance(m, nn.Linear)]
+    sources = [m for m in actor if isinstance(m, nn.Linear)]
+    for d, s in zip(targets, sources, strict=True):
+        d.load_state_dict(s.state_dict())
+
+
 class TorchPolicy:
     """Batched deterministic actor: ``act(obs (B, k)) -> actions (B, m)`` in [-1, 1]."""
 

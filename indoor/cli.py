@@ -1,4 +1,10 @@
-"""``cargo-prm indoor plan``: PRM-SL on an occupancy map, from the command line."""
+"""``cargo-prm indoor``: plan on an occupancy map with PRM-SL or PRM-RL, evaluate the agent.
+
+``plan --local-planner sl`` (default) builds a straight-line roadmap; ``--local-planner rl``
+builds the PRM-RL roadmap of the trained diff-drive agent (edges kept by noisy rollouts),
+queries it for the fastest (``--objective cost``) or most reliable path and flies the agent
+along it with the executive.
+"""
 
 from __future__ import annotations
 
@@ -55,9 +61,20 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--roadmap", type=Path,
                       help="roadmap file: loaded if it exists, otherwise built and saved there")
     plan.add_argument("--smooth", action="store_true", help="shortcut-smooth the path")
+    plan.add_argument("--local-planner", choices=("sl", "rl"), default="sl",
+                      help="sl: straight lines (PRM-SL); rl: the trained agent's rollouts "
+                           "(PRM-RL), then the agent flies the path")
+    plan.add_argument("--objective", choices=("cost", "reliability"), default="cost",
+                      help="cost: shortest (sl) or fastest (rl); reliability: highest product "
+                           "of edge success rates")
+    from indoor.rl_cli import add_rl_arguments
+    from indoor.rl_cli import register as register_rl
+
+    add_rl_arguments(plan)
     plan.add_argument("--out", type=Path, help="write the path (.csv or .json)")
     plan.add_argument("--plot", type=Path, help="write a picture of map, roadmap and path (.png)")
     plan.set_defaults(handler=run_plan)
+    register_rl(sub)
 
 
 def connection_of(args: argparse.Namespace) -> tuple[float | None, int | None]:
@@ -82,10 +99,20 @@ def run_plan(args: argparse.Namespace) -> int:
     start = np.asarray(DEFAULT_START if args.start is None else args.start, dtype=float)
     goal = np.asarray(DEFAULT_GOAL if args.goal is None else args.goal, dtype=float)
 
+    from indoor.rl_cli import check_writable
+
+    check_writable(args.out, args.plot, args.roadmap)
     t0 = time.perf_counter()
     world = IndoorWorld.load(args.map, args.robot_radius, args.resolution)
     t_map = time.perf_counter() - t0
-    planner = world.planner
+    planner, policy, bar = world.planner, None, None
+    if args.local_planner == "rl":
+        from indoor.evaluation import _Bar, rl_config_from
+        from indoor.prm_rl import load_policy, make_rl_planner
+
+        policy = load_policy(args.policy)
+        bar = _Bar("PRM-RL edges")
+        planner = make_rl_planner(world, policy, rl_config_from(args), progress=bar)
     if args.roadmap is not None and args.roadmap.exists():
         roadmap = Roadmap.load(args.roadmap, expected_fingerprint=planner.fingerprint())
         origin = f"loaded from {args.roadmap}"
@@ -96,13 +123,16 @@ def run_plan(args: argparse.Namespace) -> int:
         roadmap = Roadmap.build(world.space, planner, args.nodes, connection_distance=distance,
                                 k=k, seed=args.seed, meta=world.meta())
         t_build = time.perf_counter() - t1
+        if bar is not None:
+            bar.close()
         origin = "built"
         if args.roadmap is not None:
             roadmap.save(args.roadmap)
             origin += f", saved to {args.roadmap}"
     t2 = time.perf_counter()
     try:
-        path = query(roadmap, planner, start, goal, smooth=args.smooth)
+        path = query(roadmap, planner, start, goal, smooth=args.smooth,
+                     objective=args.objective)
     finally:
         t_query = time.perf_counter() - t2
         info = roadmap.summary()
@@ -110,12 +140,25 @@ def run_plan(args: argparse.Namespace) -> int:
                 else f"connection distance {info['connection_distance']:g} m")
         print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
               f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)")
+        kind = ("PRM-RL, directed" if args.local_planner == "rl" else "PRM-SL")
         print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-              f"components, {rule} ({origin})")
+              f"components, {rule} ({kind}, {origin})")
         print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
               f"query {t_query * 1e3:.1f} ms")
     print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "
           f"from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g})")
+    flight = None
+    if policy is not None:
+        from cargo_prm.executive import OUTCOMES
+        from indoor.evaluation import fly_paths
+
+        print(f"path      expected {path.cost:.1f} s, success probability "
+              f"{path.success_probability:.3f} (product of edge rates)")
+        flight = fly_paths(world, policy, [path.waypoints], np.random.default_rng(args.seed),
+                           record=True)
+        print(f"flight    {OUTCOMES[int(flight.outcome[0])]} after {flight.time[0]:.1f} s, "
+              f"driven {flight.path_length[0]:.2f} m, {int(flight.legs_done[0])} of "
+              f"{path.n_waypoints - 1} legs (noisy, seed {args.seed})")
     if args.out is not None:
         write_path(args.out, path, frame="map frame: x right, y up, metres",
                    meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
@@ -125,6 +168,9 @@ def run_plan(args: argparse.Namespace) -> int:
 
         plot_plan(args.plot, world.raw, world.inflated, roadmap, path, start, goal,
                   title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, {rule}, "
-                        f"path {path.length:.2f} m")
+                        f"path {path.length:.2f} m",
+                  trace=None if flight is None else flight.traces[0])
         print(f"wrote     {args.plot}")
+    if flight is not None and int(flight.outcome[0]) != 1:
+        return 1  # a path exists but the agent did not complete it this time
     return 0

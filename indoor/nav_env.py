@@ -37,7 +37,12 @@ def default_training_maps(seeds=TRAIN_MAP_SEEDS) -> list[OccupancyMap]:
 
 
 class DiffDriveNavEnv(gym.Env):
-    """One diff-drive robot driving to a goal on a training map."""
+    """One diff-drive robot driving to a goal on a training map.
+
+    ``reset(options=...)`` may fix ``start``, ``goal`` (m), ``heading`` (rad), ``map`` (index)
+    and a noise ``key`` (uint64: the robot's noise then comes from the key, exactly as in a
+    batched PRM-RL rollout with that key).
+    """
 
     metadata = {"render_modes": []}
 
@@ -45,6 +50,7 @@ class DiffDriveNavEnv(gym.Env):
                  robot: DiffDriveParams | None = None, lidar: LidarConfig | None = None,
                  task: NavTask | None = None, max_distance: float = 10.0) -> None:
         maps = maps if maps is not None else default_training_maps(range(8))
+        self.render_mode = None
         robot = robot or DiffDriveParams()
         self.sim = DiffDriveSim(maps, 1, robot, lidar or LidarConfig(), task or NavTask())
         self.sampler = TaskSampler(maps, clearance=robot.radius + 0.15,
@@ -62,7 +68,8 @@ class DiffDriveNavEnv(gym.Env):
         else:
             starts, goals, midx = self.sampler.sample(1, self.np_random)
         heading = opts.get("heading")
-        obs = self.sim.reset(starts, goals, self.np_random, map_idx=midx,
+        keys = None if opts.get("key") is None else np.array([opts["key"]], dtype=np.uint64)
+        obs = self.sim.reset(starts, goals, self.np_random, map_idx=midx, keys=keys,
                              headings=None if heading is None else np.array([float(heading)]))
         return np.clip(obs[0], self.observation_space.low, self.observation_space.high), {}
 

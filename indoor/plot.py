@@ -21,8 +21,10 @@ def plot_plan(
     start: np.ndarray | None = None,
     goal: np.ndarray | None = None,
     title: str = "",
+    trace: np.ndarray | None = None,
 ) -> None:
-    """Draw the map (obstacles black, inflation grey), roadmap edges, nodes and the path."""
+    """Draw the map (obstacles black, inflation grey), roadmap edges, nodes, the path and,
+    when given, the (T, 2) positions the agent drove (``trace``, metres)."""
     target = check_png_target(target)
     plt = pyplot()
     from matplotlib.collections import LineCollection
@@ -42,6 +44,11 @@ def plot_plan(
     if path is not None:
         ax.plot(path.waypoints[:, 0], path.waypoints[:, 1], "-o", color="tab:red",
                 linewidth=2, markersize=3, label=f"path {path.length:.2f} m")
+    if trace is not None and len(trace):
+        driven = float(np.linalg.norm(np.diff(trace, axis=0), axis=1).sum())
+        ax.plot(trace[:, 0], trace[:, 1], "-", color="tab:orange", linewidth=1.2,
+                label=f"agent driven {driven:.2f} m")
+    if path is not None or trace is not None:
         ax.legend(loc="upper right", fontsize=8)
     if start is not None:
         ax.plot(*start[:2], "o", color="tab:green", markersize=8)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Train the indoor diff-drive navigation agent with stable-baselines3 and ship the best.
 
-    python tools/train_diffdrive.py [--algos ddpg,td3,sac] [--steps 300000] [--seed 0]
+    python tools/train_diffdrive.py [--algos ddpg,td3,sac] [--steps 400000] [--seed 0]
                                     [--envs 32] [--out indoor/policies]
 
 With no options it reproduces the shipped policy: each algorithm in ``--algos`` (DDPG, the
@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -155,12 +157,51 @@ def plot_curves(path: Path, results: list[dict]) -> None:
     plt.close(fig)
 
 
+def policy_meta(r: dict, args, sim: DiffDriveSim, command: str, candidates: dict) -> dict:
+    """The policy's JSON: architecture, robot and sensor, training command, seeds, figures."""
+    lidar = LidarConfig()
+    return {
+        "robot": "indoor-diffdrive", "obs_dim": sim.obs_dim, "act_dim": 2,
+        "hidden": HIDDEN, "activation": "relu", "output": "tanh",
+        "algorithm": r["algo"].upper(), "seed": args.seed, "steps": args.steps,
+        "envs": args.envs, "command": command.strip(), "best_step": r["best_step"],
+        "selection": {"seed": SELECTION_SEED, "map_seeds": [SELECTION_MAP_SEEDS.start,
+                                                            SELECTION_MAP_SEEDS.stop - 1],
+                      "tasks": args.eval_tasks, **r["selection"]},
+        "robot_params": asdict(DiffDriveParams()),
+        "lidar": {"angles": list(lidar.angles), "max_range": lidar.max_range,
+                  "noise": lidar.noise},
+        "task": asdict(NavTask()),
+        "training_maps": "indoor.training_maps.training_map seeds 0-63 (32 m x 32 m, 0.2 m)",
+        "hyperparameters": r["hyperparameters"],
+        "train_s": round(r["train_s"], 1),
+        "torch_threads": 1,
+        "candidates": candidates,
+        "observation": ["min(d,10)/10", "cos(beta)", "sin(beta)", "v_prev/v_max",
+                        "omega_prev/omega_max", "ranges/max_range..."],
+        "action": ["(a0+1)/2*v_max = v (m/s)", "a1*omega_max = omega (rad/s)"],
+    }
+
+
+def save_policy(stem: Path, actor, meta: dict) -> None:
+    import io
+
+    import torch
+
+    from cargo_prm.atomic import write_bytes_atomic
+
+    buf = io.BytesIO()
+    torch.save(actor.state_dict(), buf)
+    write_bytes_atomic(stem.with_suffix(".pt"), buf.getvalue())
+    write_text_atomic(stem.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     import torch
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algos", default="ddpg,td3,sac")
-    parser.add_argument("--steps", type=int, default=300_000, help="steps per algorithm")
+    parser.add_argument("--steps", type=int, default=400_000, help="steps per algorithm")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--envs", type=int, default=32)
     parser.add_argument("--lr", type=float, default=1e-3)
@@ -174,9 +215,12 @@ def main(argv: list[str] | None = None) -> int:
     bad = [a for a in algos if a not in ("ddpg", "td3", "sac")]
     if bad or not algos:
         parser.error(f"--algos takes ddpg, td3, sac; got {args.algos}")
-    args.out.mkdir(parents=True, exist_ok=True)
-    if not (args.out.is_dir() and Path(args.out).stat()):
-        parser.error(f"cannot write to {args.out}")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parser.error(f"cannot create {args.out}: {exc.strerror}")
+    if not os.access(args.out, os.W_OK):
+        parser.error(f"cannot write to {args.out}: choose a writable --out folder")
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     from indoor.nav_env import default_training_maps
@@ -187,40 +231,15 @@ def main(argv: list[str] | None = None) -> int:
     results = [train_one(a, args, env_maps) for a in algos]
     best = max(results, key=lambda r: (r["selection"]["success"],
                                        -(r["selection"]["mean_time_s"] or 1e9)))
-    stem = args.out / f"diffdrive_{best['algo']}"
     sim = DiffDriveSim([env_maps[0]], 1)
-    meta = {
-        "robot": "indoor-diffdrive", "obs_dim": sim.obs_dim, "act_dim": 2,
-        "hidden": HIDDEN, "activation": "relu", "output": "tanh",
-        "algorithm": best["algo"].upper(), "seed": args.seed, "steps": args.steps,
-        "envs": args.envs, "command": command.strip(), "best_step": best["best_step"],
-        "selection": {"seed": SELECTION_SEED, "map_seeds": [SELECTION_MAP_SEEDS.start,
-                                                            SELECTION_MAP_SEEDS.stop],
-                      "tasks": args.eval_tasks, **best["selection"]},
-        "robot_params": vars(DiffDriveParams()) if hasattr(DiffDriveParams(), "__dict__")
-        else {},
-        "lidar": {"angles": list(LidarConfig().angles), "max_range": LidarConfig().max_range,
-                  "noise": LidarConfig().noise},
-        "task": vars(NavTask()),
-        "training_maps": "indoor.training_maps.training_map seeds 0-63 (32 m x 32 m, 0.2 m)",
-        "hyperparameters": best["hyperparameters"],
-        "train_s": round(best["train_s"], 1),
-        "torch_threads": 1,
-        "candidates": {r["algo"]: {"selection": r["selection"], "best_step": r["best_step"],
-                                   "train_s": round(r["train_s"], 1)} for r in results},
-        "observation": ["min(d,10)/10", "cos(beta)", "sin(beta)", "v_prev/v_max",
-                        "omega_prev/omega_max", "ranges/max_range..."],
-        "action": ["(a0+1)/2*v_max = v (m/s)", "a1*omega_max = omega (rad/s)"],
-    }
-    import io
-
-    buf = io.BytesIO()
-    torch.save(best["actor"].state_dict(), buf)
-    from cargo_prm.atomic import atomic_write
-
-    with atomic_write(stem.with_suffix(".pt"), "wb") as fh:
-        fh.write(buf.getvalue())
-    write_text_atomic(stem.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+    candidates = {r["algo"]: {"selection": r["selection"], "best_step": r["best_step"],
+                              "train_s": round(r["train_s"], 1)} for r in results}
+    for r in results:  # every candidate ships (small); the best also as diffdrive_nav
+        meta = policy_meta(r, args, sim, command, candidates)
+        save_policy(args.out / f"diffdrive_{r['algo']}", r["actor"], meta)
+    stem = args.out / "diffdrive_nav"
+    save_policy(stem, best["actor"], {**policy_meta(best, args, sim, command, candidates),
+                                      "shipped_as_best": True})
     write_text_atomic(Path(f"{stem}_curve.json"),
                       json.dumps({r["algo"]: r["history"] for r in results}, indent=1) + "\n")
     plot_curves(Path(f"{stem}_curve.png"), results)

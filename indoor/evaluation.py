@@ -1,0 +1,279 @@
+"""Evaluations of the diff-drive agent and of PRM-RL against PRM-SL and the agent alone.
+
+* :func:`eval_agents`: short-range tasks (1-10 m) on the held-out shipped maps (env1-3 and the
+  office; the agent trained on generated maps only), per agent.
+* :func:`eval_prm`: long queries (start and goal at least 20 m apart), each flown with noise by
+  the same agent and the same executive: straight at the goal ("rl-only"), along a PRM-SL path,
+  along a PRM-RL path; plus the DDPG+PRM paper's Table II query (3, 3) -> (23, 23) on env2.
+
+Seeds: the figures in the README come from seed 0 (report seed); the training script selected
+its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cargo_prm.errors import NoPathError
+from cargo_prm.executive import Executive
+from cargo_prm.resources import scenes_dir
+from indoor.agent_eval import fly
+from indoor.nav_sim import DiffDriveSim, NavTask
+from indoor.prm_rl import (
+    POLICY_DIR,
+    RLPlannerConfig,
+    load_policy,
+    make_rl_planner,
+    make_sim_factory,
+    robot_for,
+)
+from indoor.progress import progress_bar
+from indoor.training_maps import TaskSampler
+from indoor.world import IndoorWorld
+
+HELD_OUT_MAPS = ("indoor/env1.txt", "indoor/env2.txt", "indoor/env3.txt", "indoor/office.yaml")
+FLIGHT_TASK = NavTask()  # leg time-out 2 d / v_max + 20 s, as in training
+EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
+# roadmap settings per map size: (nodes, connection distance m); the small maps use the
+# DDPG+PRM paper's 350 nodes and 3 m
+SMALL_ROADMAP = (350, 3.0)
+OFFICE_ROADMAP = (1500, 4.0)
+TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
+
+
+def shipped_policies() -> list[Path]:
+    """Every policy stem in ``indoor/policies`` (the shipped best first)."""
+    stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.json"))
+    return sorted(stems, key=lambda s: s.name != "diffdrive_nav")
+
+
+def _held_out_worlds() -> list[IndoorWorld]:
+    return [IndoorWorld.load(scenes_dir() / m) for m in HELD_OUT_MAPS]
+
+
+def eval_agents(stems: list[Path], n_tasks: int, seed: int) -> dict:
+    """Short-range tasks spread evenly over the held-out maps, per agent."""
+    worlds = _held_out_worlds()
+    share = [n_tasks // len(worlds) + (i < n_tasks % len(worlds)) for i in range(len(worlds))]
+    out: dict = {"tasks": n_tasks, "seed": seed, "maps": list(HELD_OUT_MAPS), "agents": {}}
+    for stem in stems:
+        policy = load_policy(stem)
+        name = f"{Path(stem).name} ({policy.meta.get('algorithm', '?')})"
+        rows, parts = {}, []
+        for world, n, label in zip(worlds, share, HELD_OUT_MAPS, strict=True):
+            if n == 0:
+                continue
+            rng = np.random.default_rng([seed, len(parts)])
+            sampler = TaskSampler([world.raw], clearance=world.robot_radius + 0.15,
+                                  max_distance=10.0)
+            starts, goals, _ = sampler.sample(n, rng)
+            sim = DiffDriveSim([world.raw], n, robot_for(world), task=FLIGHT_TASK)
+            res = fly(sim, policy.act, starts, goals, rng)
+            rows[label] = res.summary()
+            parts.append(res)
+        outcome = np.concatenate([p.outcome for p in parts])
+        merged = type(parts[0])(outcome, np.concatenate([p.time for p in parts]),
+                                np.concatenate([p.path_length for p in parts]),
+                                np.concatenate([p.straight for p in parts]))
+        out["agents"][name] = {"policy": str(stem), "all": merged.summary(), "per_map": rows}
+    return out
+
+
+def fly_paths(world: IndoorWorld, policy, paths: list[np.ndarray], rng: np.random.Generator,
+              headings: np.ndarray | None = None, record: bool = False):
+    """Fly the agent along each path (waypoints (p, 2), start first) with the executive."""
+    sim = make_sim_factory(world, FLIGHT_TASK)(len(paths))
+    return EXECUTIVE.run(sim, policy, paths, rng=rng, record=record, headings=headings)
+
+
+def _queries(world: IndoorWorld, n: int, min_distance: float, rng) -> tuple[np.ndarray,
+                                                                            np.ndarray]:
+    diag = float(math.hypot(world.raw.width, world.raw.height))
+    sampler = TaskSampler([world.raw], clearance=world.robot_radius + 0.15,
+                          min_distance=min_distance, max_distance=diag)
+    starts, goals, _ = sampler.sample(n, rng)
+    # nodes and queries live in the inflated map's free space
+    free = world.checker.points_free(starts) & world.checker.points_free(goals)
+    if not free.all():  # pragma: no cover - the clearance already implies it
+        raise NoPathError("could not draw free queries")
+    return starts, goals
+
+
+class _Bar:
+    """Adapter from PolicyRollout's progress callback to a progress display."""
+
+    def __init__(self, desc: str) -> None:
+        self.bar = progress_bar(0, desc, unit="edge")
+        self.left = 0
+
+    def __call__(self, done: int, in_call: int) -> None:
+        if self.left <= 0:
+            self.bar.total = (self.bar.total or 0) + in_call
+            self.left = in_call
+        self.left -= done
+        self.bar.update(done)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: int,
+                   distance: float, seed: int, show_progress: bool = True):
+    """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats."""
+    from cargo_prm.roadmap import Roadmap
+
+    t0 = time.perf_counter()
+    sl = Roadmap.build(world.space, world.planner, nodes, connection_distance=distance,
+                       seed=seed, meta=world.meta())
+    t_sl = time.perf_counter() - t0
+    bar = _Bar(f"PRM-RL edges {Path(world.raw.source).name}") if show_progress else None
+    planner = make_rl_planner(world, policy, config, progress=bar)
+    t1 = time.perf_counter()
+    rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
+                       meta={**world.meta(), "policy": policy.name})
+    t_rl = time.perf_counter() - t1
+    if bar is not None:
+        bar.close()
+    stats = {}
+    for name, rm, secs in (("prm-sl", sl, t_sl), ("prm-rl", rl, t_rl)):
+        cand = int(rm.stats["candidates"])
+        stats[name] = {"nodes": rm.n_nodes, "edges": rm.n_edges, "candidates": cand,
+                       "kept_share": rm.n_edges / cand if cand else 0.0, "build_s": secs,
+                       "directed": rm.directed}
+    stats["prm-rl"]["rollout_steps"] = planner.rollout_steps
+    # candidate pairs are undirected for PRM-SL and directed (twice as many) for PRM-RL:
+    # the edges per node pair compare like with like
+    stats["prm-rl"]["edges_per_sl_edge"] = (rl.n_edges / 2) / max(sl.n_edges, 1)
+    return sl, rl, planner, stats
+
+
+def _summarise(outcome, time_s, length, no_path) -> dict:
+    n = len(outcome)
+    ok = outcome == 1
+    return {"queries": n, "success": float(ok.mean()) if n else 0.0,
+            "collisions": int(np.sum(outcome == 2)), "timeouts": int(np.sum(outcome == 3)),
+            "no_path": int(no_path),
+            "mean_path_length_m": float(length[ok].mean()) if ok.any() else None,
+            "mean_time_s": float(time_s[ok].mean()) if ok.any() else None}
+
+
+def _plan_all(roadmap, planner, starts, goals) -> list[np.ndarray | None]:
+    from cargo_prm.query import query
+
+    out = []
+    for s, g in zip(starts, goals, strict=True):
+        try:
+            out.append(query(roadmap, planner, s, g).waypoints)
+        except NoPathError:
+            out.append(None)
+    return out
+
+
+def _fly_method(world, policy, paths, headings, seed) -> dict:
+    have = [i for i, p in enumerate(paths) if p is not None]
+    outcome = np.zeros(len(paths), dtype=np.int64)  # 0 = no path
+    time_s, length = np.zeros(len(paths)), np.zeros(len(paths))
+    if have:
+        res = fly_paths(world, policy, [paths[i] for i in have],
+                        np.random.default_rng([seed, 77]), headings=headings[have])
+        outcome[have], time_s[have], length[have] = res.outcome, res.time, res.path_length
+    return {"outcome": outcome, "time": time_s, "length": length,
+            "no_path": len(paths) - len(have)}
+
+
+def eval_prm(args) -> dict:
+    """The three methods on long queries per map group; see the module docstring."""
+    policy = load_policy(args.policy)
+    if args.map:
+        groups = {"maps " + ", ".join(str(m) for m in args.map): [Path(m) for m in args.map]}
+    else:
+        groups = {"office": [scenes_dir() / "indoor/office.yaml"],
+                  "env1-3": [scenes_dir() / f"indoor/env{i}.txt" for i in (1, 2, 3)]}
+    config = rl_config_from(args)
+    result: dict = {"policy": policy.name, "seed": args.seed, "min_distance_m": args.min_distance,
+                    "rl_planner": {"rollouts": config.n_rollouts, "threshold": config.threshold,
+                                   "confidence": config.confidence}, "groups": {}}
+    for group, maps in groups.items():
+        share = [args.queries // len(maps) + (i < args.queries % len(maps))
+                 for i in range(len(maps))]
+        per_method = {m: [] for m in ("rl-only", "prm-sl", "prm-rl")}
+        roadmap_stats = []
+        for mi, (map_path, n) in enumerate(zip(maps, share, strict=True)):
+            world = IndoorWorld.load(map_path)
+            small = world.raw.width * world.raw.height < 2000.0
+            nodes, distance = SMALL_ROADMAP if small else OFFICE_ROADMAP
+            nodes = args.nodes or nodes
+            distance = args.connection_distance or distance
+            sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
+                                                    args.seed)
+            stats["map"] = str(map_path)
+            roadmap_stats.append(stats)
+            rng = np.random.default_rng([args.seed, mi])
+            starts, goals = _queries(world, n, args.min_distance, rng)
+            headings = rng.uniform(-np.pi, np.pi, n)
+            paths = {"rl-only": [np.stack([s, g]) for s, g in zip(starts, goals, strict=True)],
+                     "prm-sl": _plan_all(sl, world.planner, starts, goals),
+                     "prm-rl": _plan_all(rl, planner, starts, goals)}
+            for method, p in paths.items():
+                per_method[method].append(_fly_method(world, policy, p, headings,
+                                                      args.seed + mi))
+            if map_path.name == "env2.txt" and "table2" not in result:
+                result["table2"] = _table2(world, policy, rl, planner, args.seed)
+        figures: dict = {}
+        for method, parts in per_method.items():
+            figures[method] = _summarise(np.concatenate([p["outcome"] for p in parts]),
+                                         np.concatenate([p["time"] for p in parts]),
+                                         np.concatenate([p["length"] for p in parts]),
+                                         sum(p["no_path"] for p in parts))
+        figures["queries"] = int(sum(share))
+        figures["roadmaps"] = {
+            m: {"nodes": int(sum(s[m]["nodes"] for s in roadmap_stats)),
+                "edges": int(sum(s[m]["edges"] for s in roadmap_stats)),
+                "candidates": int(sum(s[m]["candidates"] for s in roadmap_stats)),
+                "kept_share": sum(s[m]["edges"] for s in roadmap_stats)
+                / max(sum(s[m]["candidates"] for s in roadmap_stats), 1),
+                "build_s": float(sum(s[m]["build_s"] for s in roadmap_stats))}
+            for m in ("prm-sl", "prm-rl")}
+        figures["roadmaps"]["prm-rl"]["edges_per_sl_edge"] = (
+            figures["roadmaps"]["prm-rl"]["edges"] / 2
+            / max(figures["roadmaps"]["prm-sl"]["edges"], 1))
+        figures["per_map_roadmaps"] = roadmap_stats
+        result["groups"][group] = figures
+    return result
+
+
+def rl_config_from(args) -> RLPlannerConfig:
+    confidence = None if args.confidence >= 1.0 else args.confidence
+    return RLPlannerConfig(n_rollouts=args.rollouts, threshold=args.threshold,
+                           confidence=confidence, seed=args.seed)
+
+
+def _table2(world, policy, roadmap, planner, seed, runs: int = 100) -> dict:
+    """The DDPG+PRM paper's query (3, 3) -> (23, 23): the agent alone vs along the roadmap."""
+    from cargo_prm.query import query
+
+    start, goal = np.array(TABLE2_START), np.array(TABLE2_GOAL)
+    rng = np.random.default_rng([seed, 2323])
+    headings = rng.uniform(-np.pi, np.pi, runs)
+    out: dict = {"map": world.raw.source, "runs": runs, "start": list(TABLE2_START),
+                 "goal": list(TABLE2_GOAL)}
+    try:
+        waypoints = query(roadmap, planner, start, goal).waypoints
+    except NoPathError:
+        waypoints = None
+    for method, path in (("rl-only", np.stack([start, goal])), ("prm-rl", waypoints)):
+        if path is None:
+            out[method] = _summarise(np.zeros(runs, dtype=np.int64), np.zeros(runs),
+                                     np.zeros(runs), runs)
+            continue
+        res = fly_paths(world, policy, [path] * runs, np.random.default_rng([seed, 2324]),
+                        headings=headings)
+        out[method] = _summarise(res.outcome, res.time, res.path_length, 0)
+    out["prm_rl_waypoints"] = None if waypoints is None else waypoints.tolist()
+    a, b = out["rl-only"]["mean_path_length_m"], out["prm-rl"]["mean_path_length_m"]
+    out["shortening"] = None if a is None or b is None else 1.0 - b / a
+    return out
