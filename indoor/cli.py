@@ -160,8 +160,15 @@ def run_plan(args: argparse.Namespace) -> int:
               f"driven {flight.path_length[0]:.2f} m, {int(flight.legs_done[0])} of "
               f"{path.n_waypoints - 1} legs (noisy, seed {args.seed})")
     if args.out is not None:
-        write_path(args.out, path, frame="map frame: x right, y up, metres",
-                   meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
+        meta = {**world.meta(), "start": start.tolist(), "goal": goal.tolist(),
+                "local_planner": args.local_planner}
+        if flight is not None:
+            from cargo_prm.executive import OUTCOMES
+
+            meta.update(policy=policy.name, objective=args.objective, flight={
+                "outcome": OUTCOMES[int(flight.outcome[0])], "time_s": float(flight.time[0]),
+                "driven_m": float(flight.path_length[0]), "seed": args.seed})
+        write_path(args.out, path, frame="map frame: x right, y up, metres", meta=meta)
         print(f"wrote     {args.out}")
     if args.plot is not None:
         from indoor.plot import plot_plan

@@ -46,9 +46,11 @@ TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
 
 
 def shipped_policies() -> list[Path]:
-    """Every policy stem in ``indoor/policies`` (the shipped best first)."""
-    stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.json"))
-    return sorted(stems, key=lambda s: s.name != "diffdrive_nav")
+    """The shipped agents to compare: every training candidate (``diffdrive_<algo>``; the best
+    of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone."""
+    stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.json")
+                   if p.stem != "diffdrive_nav")
+    return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.json")]
 
 
 def _held_out_worlds() -> list[IndoorWorld]:
@@ -60,9 +62,13 @@ def eval_agents(stems: list[Path], n_tasks: int, seed: int) -> dict:
     worlds = _held_out_worlds()
     share = [n_tasks // len(worlds) + (i < n_tasks % len(worlds)) for i in range(len(worlds))]
     out: dict = {"tasks": n_tasks, "seed": seed, "maps": list(HELD_OUT_MAPS), "agents": {}}
+    nav = POLICY_DIR / "diffdrive_nav.pt"
+    nav_digest = load_policy(nav.with_suffix("")).name if nav.is_file() else None
     for stem in stems:
         policy = load_policy(stem)
         name = f"{Path(stem).name} ({policy.meta.get('algorithm', '?')})"
+        if policy.name == nav_digest and Path(stem).name != "diffdrive_nav":
+            name += " shipped"
         rows, parts = {}, []
         for world, n, label in zip(worlds, share, HELD_OUT_MAPS, strict=True):
             if n == 0:

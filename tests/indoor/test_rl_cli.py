@@ -62,3 +62,50 @@ def test_plan_refuses_an_unwritable_output_before_any_work(capsys):
     code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl",
                        "--out", "/nonexistent/dir/path.json")
     assert code == 2 and "does not exist" in one_line(err)
+
+
+def test_plan_with_the_shipped_policy_end_to_end(tmp_path, capsys):
+    out_json, plot = tmp_path / "path.json", tmp_path / "plan.png"
+    roadmap = tmp_path / "rl.npz"
+    argv = ["indoor", "plan", "--local-planner", "rl", "--nodes", "80",
+            "--connection-distance", "4", "--rollouts", "6", "--confidence", "1",
+            "--threshold", "0.8", "--out", str(out_json), "--plot", str(plot),
+            "--roadmap", str(roadmap)]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0, out
+    assert "PRM-RL, directed" in out and "flight    reached" in out
+    doc = json.loads(out_json.read_text())
+    assert doc["meta"]["local_planner"] == "rl" and doc["meta"]["flight"]["outcome"] == "reached"
+    assert doc["waypoints"][0] == [3.0, 3.0] and doc["waypoints"][-1] == [23.0, 23.0]
+    assert plot.read_bytes()[:4] == b"\x89PNG" and roadmap.exists()
+    # the saved roadmap is loaded again, and refused for other rollout settings
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "loaded from" in out
+    code, _, err = run(capsys, *argv[:-1], str(roadmap), "--rollouts", "7")
+    assert code == 2 and "roadmap" in one_line(err)
+
+
+def test_eval_agent_reports_every_map_and_writes_json(tmp_path, capsys):
+    target = tmp_path / "agent.json"
+    code, out, _ = run(capsys, "indoor", "eval-agent", "--tasks", "12", "--policy",
+                       "indoor/policies/diffdrive_nav", "--json", str(target))
+    assert code == 0 and "diffdrive_nav" in out
+    doc = json.loads(target.read_text())
+    row = next(iter(doc["agents"].values()))
+    assert row["all"]["tasks"] == 12 and len(row["per_map"]) == 4
+    assert 0.0 <= row["all"]["success"] <= 1.0
+    assert row["all"]["collisions"] + row["all"]["timeouts"] <= 12
+
+
+@pytest.mark.slow
+def test_eval_prm_on_one_small_map(tmp_path, capsys):
+    target = tmp_path / "prm.json"
+    code, out, _ = run(capsys, "indoor", "eval-prm", "--map", "scenes/indoor/env1.txt",
+                       "--queries", "6", "--nodes", "120", "--rollouts", "10",
+                       "--confidence", "1", "--threshold", "0.8", "--json", str(target))
+    assert code == 0
+    doc = json.loads(target.read_text())
+    group = next(iter(doc["groups"].values()))
+    assert set(group) >= {"rl-only", "prm-sl", "prm-rl", "roadmaps"}
+    assert group["prm-rl"]["queries"] == 6
+    assert group["roadmaps"]["prm-rl"]["nodes"] == group["roadmaps"]["prm-sl"]["nodes"] == 120
