@@ -30,11 +30,27 @@ from scipy.spatial import cKDTree
 from cargo_prm.atomic import atomic_write
 from cargo_prm.errors import InputError, RoadmapFileError
 from cargo_prm.local_planner import LocalPlanner
+from cargo_prm.memory import available_bytes, check_fits
+from cargo_prm.progress import Progress, Task, resolve
 from cargo_prm.space import Space
 
 FORMAT_NAME = "cargo_prm.roadmap"
 FORMAT_VERSION = 1
 EDGE_BATCH = 65_536  # candidate edges handed to the planner per call (bounds peak memory)
+# Peak bytes per node and per candidate pair during a build, measured with tools/bench_prm.py's
+# office case (peak RSS over the arrays' count, rounded up): see estimate_build_bytes.
+BYTES_PER_NODE_DIM = 64
+BYTES_PER_PAIR = 160
+
+
+
+def edge_weights(objective: str, cost: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """Dijkstra weights: edge cost, or -log(success rate) (ties broken by cost)."""
+    if objective == "cost":
+        weight = cost
+    else:
+        weight = -np.log(np.clip(rate, 1e-12, 1.0)) + 1e-9 * cost
+    return np.maximum(weight, 1e-12)
 
 
 @dataclass(frozen=True)
@@ -61,12 +77,20 @@ class RoadmapParams:
 
 
 def sample_free(
-    space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator, max_rounds: int = 200
+    space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator, max_rounds: int = 200,
+    progress: Progress | None = None,
 ) -> np.ndarray:
     """Draw ``n`` configurations uniformly from the free part of ``space``; returns (n, d).
 
     Rejection sampling in vectorised rounds whose size adapts to the free fraction seen so far.
+    ``progress`` reports the free nodes found (one update per round).
     """
+    with resolve(progress).task("sampling free nodes", total=n, unit="nodes") as task:
+        return _sample_free(space, planner, n, rng, max_rounds, task)
+
+
+def _sample_free(space: Space, planner: LocalPlanner, n: int, rng: np.random.Generator,
+                 max_rounds: int, task: Task) -> np.ndarray:
     out: list[np.ndarray] = []
     have = 0
     drawn = kept = 0
@@ -82,6 +106,7 @@ def sample_free(
         take = free[:need]
         out.append(take)
         have += len(take)
+        task.update(len(take))
     if have < n:
         raise InputError(
             f"could only sample {have} of {n} free configurations: the map is (almost) fully "
@@ -144,6 +169,8 @@ class Roadmap:
         k: int | None = None,
         seed: int = 0,
         meta: dict | None = None,
+        progress: Progress | None = None,
+        memory_limit: float | None = None,
     ) -> Roadmap:
         """Sample ``n_nodes`` free nodes and connect them through ``planner``.
 
@@ -156,6 +183,10 @@ class Roadmap:
             k: try only each node's ``k`` nearest neighbours (within ``connection_distance`` if
                 both are given).
             seed: the node sampler's seed; the same seed gives the same roadmap.
+            meta: JSON-able description saved in the file's header.
+            progress: reports sampling and edge validation (nothing when None).
+            memory_limit: bytes the build may use (default: the memory available now); a
+                build estimated to need more is refused before it allocates (InputError).
         """
         if n_nodes < 1:
             raise InputError(f"the number of nodes must be at least 1, got {n_nodes}")
@@ -166,30 +197,66 @@ class Roadmap:
         )
         roadmap = cls.empty(space, planner, params)
         roadmap.meta = dict(meta or {})
-        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed))
+        roadmap.add_nodes(n_nodes, planner, rng=np.random.default_rng(seed), progress=progress,
+                          memory_limit=memory_limit)
+        return roadmap
+
+    @classmethod
+    def from_nodes(cls, space: Space, planner: LocalPlanner, nodes: np.ndarray, *,
+                   connection_distance: float | None = None, k: int | None = None,
+                   meta: dict | None = None, progress: Progress | None = None) -> Roadmap:
+        """A roadmap on given free configurations ``nodes`` (n, d) instead of sampled ones,
+        connected by the same rule and planner as :meth:`build` (seed recorded as 0)."""
+        nodes = np.atleast_2d(np.asarray(nodes, dtype=float))
+        params = RoadmapParams(
+            connection_distance=math.inf if connection_distance is None else connection_distance,
+            k=k, seed=0)
+        roadmap = cls.empty(space, planner, params)
+        roadmap.meta = dict(meta or {})
+        roadmap.add_nodes(len(nodes), planner, progress=progress, nodes=nodes)
         return roadmap
 
     def add_nodes(
-        self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None
+        self, n: int, planner: LocalPlanner, rng: np.random.Generator | None = None,
+        progress: Progress | None = None, memory_limit: float | None = None,
+        nodes: np.ndarray | None = None,
     ) -> np.ndarray:
         """Sample ``n`` more free nodes and connect them to the roadmap; returns their indices.
 
         Without ``rng`` the sampler is seeded from the roadmap's seed and current size, so the
-        same sequence of calls always gives the same roadmap.
+        same sequence of calls always gives the same roadmap. ``progress`` reports sampling and
+        edge validation. A build estimated to need more than ``memory_limit`` bytes (default:
+        the memory available) is refused with the estimate before the big arrays exist: once
+        from the node count (before sampling), once from the counted candidate pairs.
+        ``nodes`` (n, d): connect these configurations instead of sampling (they must be free;
+        OMPL's ``addMilestone`` for a batch), e.g. to compare planners on the same samples.
         """
         self._check_planner(planner)
         if rng is None:
             rng = np.random.default_rng([self.params.seed, len(self.nodes)])
+        limit = available_bytes() if memory_limit is None else memory_limit
+        total_nodes = len(self.nodes) + n
+        check_fits(self.estimate_build_bytes(total_nodes, 0), self._what(total_nodes),
+                   "use fewer --nodes", limit)
         t0 = time.perf_counter()
-        new = sample_free(self.space, planner, n, rng)
+        if nodes is None:
+            new = sample_free(self.space, planner, n, rng, progress=progress)
+        else:
+            new = np.asarray(nodes, dtype=float).reshape(n, self.space.dim)
         t1 = time.perf_counter()
         first_new = len(self.nodes)
         self.nodes = np.concatenate([self.nodes, new], axis=0)
-        pairs = self._candidate_pairs(first_new)
+        with resolve(progress).task("finding candidate pairs", unit="pairs") as task:
+            n_pairs = self.count_candidates(first_new)
+            check_fits(self.estimate_build_bytes(total_nodes, n_pairs),
+                       f"{self._what(total_nodes)}: {n_pairs:,} candidate edges,",
+                       "use fewer --nodes, a shorter --connection-distance or --k", limit)
+            pairs = self._candidate_pairs(first_new)
+            task.update(len(pairs))
         t2 = time.perf_counter()
         if not planner.symmetric:
             pairs = np.concatenate([pairs, pairs[:, ::-1]], axis=0)
-        ok, cost, rate = self._validate(planner, pairs)
+        ok, cost, rate = self._validate(planner, pairs, progress)
         t3 = time.perf_counter()
         self.edges = np.concatenate([self.edges, pairs[ok]], axis=0)
         self.cost = np.concatenate([self.cost, cost[ok]])
@@ -204,6 +271,41 @@ class Roadmap:
             "accepted": int(ok.sum()),
         }
         return np.arange(first_new, len(self.nodes))
+
+    def _what(self, n_nodes: int) -> str:
+        p = self.params
+        rule = []
+        if p.k is not None:
+            rule.append(f"k={p.k}")
+        if math.isfinite(p.connection_distance):
+            rule.append(f"connection distance {p.connection_distance:g}")
+        return f"a roadmap of {n_nodes:,} nodes with {' and '.join(rule) or 'every pair tried'}"
+
+    def estimate_build_bytes(self, n_nodes: int, n_pairs: int) -> float:
+        """Peak bytes of a build with ``n_nodes`` nodes and ``n_pairs`` candidate pairs (all
+        nodes and their KD-tree, the pair arrays while they are de-duplicated, the verdicts, the
+        kept edges and the sparse graph of the first query)."""
+        d = self.space.dim
+        return float(n_nodes) * (d + 1) * BYTES_PER_NODE_DIM + float(n_pairs) * BYTES_PER_PAIR
+
+    def count_candidates(self, first_new: int) -> int:
+        """How many candidate pairs :meth:`_candidate_pairs` will return at most (counted on
+        KD-trees without listing them; for ``k`` nearest, the bound ``k`` per new node)."""
+        r = self.params.connection_distance
+        pts = self.space.scaled(self.nodes)
+        n = len(pts)
+        n_new = n - first_new
+        if n < 2:
+            return 0
+        if self.params.k is not None:
+            return n_new * min(self.params.k, n - 1)
+        if not math.isfinite(r):
+            return n_new * (n_new - 1) // 2 + n_new * first_new
+        new_tree = cKDTree(pts[first_new:])
+        within = (int(new_tree.count_neighbors(new_tree, r)) - n_new) // 2
+        if first_new > 0:
+            within += int(cKDTree(pts[:first_new]).count_neighbors(new_tree, r))
+        return within
 
     def _candidate_pairs(self, first_new: int) -> np.ndarray:
         """Unordered candidate pairs (i < j) with at least one node index >= ``first_new``."""
@@ -244,16 +346,21 @@ class Roadmap:
         return np.stack([key // n, key % n], axis=1)
 
     def _validate(
-        self, planner: LocalPlanner, pairs: np.ndarray
+        self, planner: LocalPlanner, pairs: np.ndarray, progress: Progress | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         m = len(pairs)
         ok = np.zeros(m, dtype=bool)
         cost = np.zeros(m)
         rate = np.zeros(m)
-        for lo in range(0, m, EDGE_BATCH):
-            sl = slice(lo, min(lo + EDGE_BATCH, m))
-            batch = planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
-            ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate
+        kept = 0
+        with resolve(progress).task("validating edges", total=m, unit="edges") as task:
+            step = max(1, min(EDGE_BATCH, int(getattr(planner, "batch_edges", EDGE_BATCH))))
+            for lo in range(0, m, step):  # a planner may ask for smaller batches (progress)
+                sl = slice(lo, min(lo + step, m))
+                batch = planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
+                ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate
+                kept += int(np.count_nonzero(batch.ok))
+                task.update(sl.stop - sl.start, note=f"{kept:,} kept")
         return ok, cost, rate
 
     def _check_planner(self, planner: LocalPlanner) -> None:
@@ -307,9 +414,8 @@ class Roadmap:
         "reliability"); undirected roadmaps get both directions."""
         graphs = self.__dict__.setdefault("_graphs", {})
         if objective not in graphs:
-            from cargo_prm.query import _weights
-
-            graphs[objective] = self.adjacency(_weights(objective, self.cost, self.success_rate))
+            weights = edge_weights(objective, self.cost, self.success_rate)
+            graphs[objective] = self.adjacency(weights)
         return graphs[objective]
 
     def edge_lookup(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

@@ -125,6 +125,12 @@ class PolicyRollout:
         return lower_confidence_bound(successes, self.n_rollouts,
                                       self.confidence) >= self.threshold
 
+    @property
+    def batch_edges(self) -> int:
+        """Edges per simulated batch: callers (the roadmap) hand edges over in such batches
+        so that progress can be shown as they finish."""
+        return max(1, self.max_batch // self.n_rollouts)
+
     def min_successes(self) -> int:
         """Fewest successes out of ``n_rollouts`` that keep an edge (``n + 1``: none do)."""
         ks = np.arange(self.n_rollouts + 1)

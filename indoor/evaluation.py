@@ -31,7 +31,6 @@ from indoor.prm_rl import (
     make_sim_factory,
     robot_for,
 )
-from indoor.progress import progress_bar
 from indoor.training_maps import TaskSampler
 from indoor.world import IndoorWorld
 
@@ -109,26 +108,8 @@ def _queries(world: IndoorWorld, n: int, min_distance: float, rng) -> tuple[np.n
     return starts, goals
 
 
-class _Bar:
-    """Adapter from PolicyRollout's progress callback to a progress display."""
-
-    def __init__(self, desc: str) -> None:
-        self.bar = progress_bar(0, desc, unit="edge")
-        self.left = 0
-
-    def __call__(self, done: int, in_call: int) -> None:
-        if self.left <= 0:
-            self.bar.total = (self.bar.total or 0) + in_call
-            self.left = in_call
-        self.left -= done
-        self.bar.update(done)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: int,
-                   distance: float, seed: int, show_progress: bool = True):
+                   distance: float, seed: int, progress=None):
     """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats."""
     from cargo_prm.roadmap import Roadmap
 
@@ -136,14 +117,11 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
     sl = Roadmap.build(world.space, world.planner, nodes, connection_distance=distance,
                        seed=seed, meta=world.meta())
     t_sl = time.perf_counter() - t0
-    bar = _Bar(f"PRM-RL edges {Path(world.raw.source).name}") if show_progress else None
-    planner = make_rl_planner(world, policy, config, progress=bar)
+    planner = make_rl_planner(world, policy, config)
     t1 = time.perf_counter()
     rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
-                       meta={**world.meta(), "policy": policy.name})
+                       meta={**world.meta(), "policy": policy.name}, progress=progress)
     t_rl = time.perf_counter() - t1
-    if bar is not None:
-        bar.close()
     stats = {}
     for name, rm, secs in (("prm-sl", sl, t_sl), ("prm-rl", rl, t_rl)):
         cand = int(rm.stats["candidates"])
@@ -191,7 +169,7 @@ def _fly_method(world, policy, paths, headings, seed) -> dict:
             "no_path": len(paths) - len(have)}
 
 
-def eval_prm(args) -> dict:
+def eval_prm(args, progress=None) -> dict:
     """The three methods on long queries per map group; see the module docstring."""
     policy = load_policy(args.policy)
     if args.map:
@@ -215,7 +193,7 @@ def eval_prm(args) -> dict:
             nodes = args.nodes or nodes
             distance = args.connection_distance or distance
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
-                                                    args.seed)
+                                                    args.seed, progress=progress)
             stats["map"] = str(map_path)
             roadmap_stats.append(stats)
             rng = np.random.default_rng([args.seed, mi])
@@ -252,10 +230,12 @@ def eval_prm(args) -> dict:
     return result
 
 
-def rl_config_from(args) -> RLPlannerConfig:
+def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:
+    """The PRM-RL planner settings of ``--rollouts``, ``--threshold``, ``--confidence``."""
     confidence = None if args.confidence >= 1.0 else args.confidence
+    seed = (getattr(args, "seed", None) or 0) if seed is None else seed
     return RLPlannerConfig(n_rollouts=args.rollouts, threshold=args.threshold,
-                           confidence=confidence, seed=args.seed)
+                           confidence=confidence, seed=seed)
 
 
 def _table2(world, policy, roadmap, planner, seed, runs: int = 100) -> dict:

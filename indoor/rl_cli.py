@@ -8,7 +8,12 @@ import json
 import os
 from pathlib import Path
 
-from cargo_prm.cli_args import non_negative_int, positive_float, positive_int
+from cargo_prm.cli_args import (
+    add_quiet_argument,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from cargo_prm.errors import InputError
 
 
@@ -84,6 +89,7 @@ def register(sub) -> None:
                      help="least start-goal distance, m (default 20)")
     add_rl_arguments(prm)
     prm.add_argument("--json", type=Path, help="write the figures as JSON")
+    add_quiet_argument(prm)
     prm.set_defaults(handler=run_eval_prm)
 
 
@@ -119,10 +125,11 @@ def _f(x) -> str:
 
 
 def run_eval_prm(args: argparse.Namespace) -> int:
+    from cargo_prm.cli_args import progress_of
     from indoor.evaluation import eval_prm
 
     check_writable(args.json)
-    result = eval_prm(args)
+    result = eval_prm(args, progress=progress_of(args))
     for group, figures in result["groups"].items():
         print(f"== {group}: {figures['queries']} queries, start-goal >= "
               f"{args.min_distance:g} m")

@@ -34,7 +34,6 @@ from cargo_prm.atomic import write_text_atomic  # noqa: E402
 from indoor.agent_eval import SELECTION_MAP_SEEDS, SELECTION_SEED, evaluate_on  # noqa: E402
 from indoor.diffdrive import DiffDriveParams, LidarConfig  # noqa: E402
 from indoor.nav_sim import DiffDriveSim, NavTask  # noqa: E402
-from indoor.progress import progress_bar  # noqa: E402
 from indoor.training_maps import training_map  # noqa: E402
 
 HIDDEN = [128, 128]
@@ -85,7 +84,9 @@ def train_one(algo: str, args, env_maps) -> dict:
     model = make_model(algo, env, args)
     history: list[dict] = []
     best = {"success": -1.0, "state": None, "step": 0, "eval": None}
-    bar = progress_bar(args.steps, algo, unit="step", every_s=60.0)
+    from cargo_prm.progress import Progress
+
+    bar = Progress(interval_s=60.0).task(f"training {algo}", total=args.steps, unit="steps")
     t0 = time.perf_counter()
 
     def evaluate_now(step: int) -> None:

@@ -82,7 +82,7 @@ def test_plan_with_the_shipped_policy_end_to_end(tmp_path, capsys):
     code, out, _ = run(capsys, *argv)
     assert code == 0 and "loaded from" in out
     code, _, err = run(capsys, *argv[:-1], str(roadmap), "--rollouts", "7")
-    assert code == 2 and "roadmap" in one_line(err)
+    assert code == 2 and "was built for another" in one_line(err)
 
 
 def test_eval_agent_reports_every_map_and_writes_json(tmp_path, capsys):
