@@ -372,9 +372,10 @@ class Roadmap:
         rate = np.zeros(m)
         kept = 0
         with resolve(progress).task("validating edges", total=m, unit="edges") as task:
-            for lo in range(0, m, EDGE_BATCH):
-                sl = slice(lo, min(lo + EDGE_BATCH, m))
-                indexed = getattr(planner, "connect_indexed", None)  # optional fast path
+            step = max(1, min(EDGE_BATCH, int(getattr(planner, "batch_edges", EDGE_BATCH))))
+            indexed = getattr(planner, "connect_indexed", None)  # optional fast path
+            for lo in range(0, m, step):  # a planner may ask for smaller batches (progress)
+                sl = slice(lo, min(lo + step, m))
                 batch = indexed(self.nodes, pairs[sl]) if indexed is not None else \
                     planner.connect(self.nodes[pairs[sl, 0]], self.nodes[pairs[sl, 1]])
                 ok[sl], cost[sl], rate[sl] = batch.ok, batch.cost, batch.success_rate

@@ -22,10 +22,12 @@ def plot_plan(
     goal: np.ndarray | None = None,
     title: str = "",
     robot_radius: float | None = None,
+    trace: np.ndarray | None = None,
 ) -> None:
     """Draw the map (occupied cells black, cells added by the inflation grey), roadmap edges,
     nodes, the path, start and goal, with a legend below the map that names each of them
-    (``robot_radius`` in metres, for the inflation's entry)."""
+    (``robot_radius`` in metres, for the inflation's entry), and, when given, the (T, 2)
+    positions the agent drove (``trace``, metres)."""
     target = check_png_target(target)
     plt = pyplot()
     from matplotlib.collections import LineCollection
@@ -55,6 +57,10 @@ def plot_plan(
     if path is not None:
         ax.plot(path.waypoints[:, 0], path.waypoints[:, 1], "-o", color="tab:red",
                 linewidth=2, markersize=3, label=f"path {path.length:.2f} m")
+    if trace is not None and len(trace):
+        driven = float(np.linalg.norm(np.diff(trace, axis=0), axis=1).sum())
+        ax.plot(trace[:, 0], trace[:, 1], "-", color="tab:orange", linewidth=1.2,
+                label=f"agent driven {driven:.2f} m")
     if start is not None:
         ax.plot(*start[:2], "o", color="tab:green", markersize=9, markeredgecolor="k",
                 label=f"start ({start[0]:g}, {start[1]:g})", linestyle="none")
