@@ -12,8 +12,12 @@ Exactness: the point-in-triangle test on the horizontal projection uses edge fun
 on each edge's canonical (lexicographically sorted) end points, so an edge shared by two
 triangles gives bit-identical values to both, and a half-plane tie rule assigns a point exactly
 on an edge or vertex to exactly one of the triangles around it (a rasteriser's top-left rule).
-Vertical triangles (walls) are parallel to the ray and cross nothing. Components whose signed
-volume is negative (inside-out exports) are flipped when the test is built.
+Vertical triangles (walls) are parallel to the ray and cross nothing.
+
+Orientation is decided per closed shell (:func:`outward_faces`), not per vertex-connected
+part: after ``merge_vertices`` an inside-out building, or an open ground sheet, may share a
+vertex or an edge with a well-formed building, and must not flip it. Open surfaces bound no
+volume and are left out of the count.
 
 Triangles are bucketed in a uniform horizontal grid, so a query looks only at the triangles above
 its own cell; all work is numpy over batches of points.
@@ -26,33 +30,269 @@ import numpy as np
 CHUNK_PAIRS = 4_000_000  # (point, candidate triangle) pairs evaluated per batch
 
 
-def _component_labels(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """Face labels of connected components (faces sharing a vertex are connected)."""
+def _edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Half-edges of ``faces``: (3m,) undirected edge ids, (3m,) direction (True where the face
+    runs from the smaller to the larger vertex index) and the number of edges."""
+    i = faces.ravel()
+    j = faces[:, [1, 2, 0]].ravel()
+    key = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)
+    _, edge, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return edge.ravel(), i < j, len(counts)
+
+
+def _patches(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orientation-consistent patches: faces joined across edges that exactly two faces use.
+
+    Returns (face labels, faces re-oriented consistently within each patch, half-edge ids).
+    The orientation of each patch is propagated from its lowest face over a breadth-first
+    spanning tree (a face adjacent to another through an edge it runs in the same direction
+    is flipped).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    m = len(faces)
+    edge, forward, n_edges = _edges(faces)
+    uses = np.bincount(edge, minlength=n_edges)
+    order = np.argsort(edge, kind="stable")
+    sorted_edge = edge[order]
+    two = uses[sorted_edge] == 2
+    first = order[two][0::2]  # half-edges of manifold edges, in pairs
+    second = order[two][1::2]
+    pairs = np.stack([first // 3, second // 3, forward[first] == forward[second]], axis=1)
+    pairs = np.unique(pairs[pairs[:, 0] != pairs[:, 1]].astype(np.int64), axis=0)
+    fa, fb, same = pairs[:, 0], pairs[:, 1], pairs[:, 2]  # same: inconsistent, flip one
+    root_node = m  # a virtual root joined to every patch, so one search spans the forest
+    n_labels, labels = connected_components(
+        coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(m, m)), directed=False)
+    roots = np.full(n_labels, m, dtype=np.int64)
+    np.minimum.at(roots, labels, np.arange(m))
+    rows = np.concatenate([fa, fb, np.full(n_labels, root_node)])
+    cols = np.concatenate([fb, fa, roots])
+    data = np.concatenate([same, same, np.zeros(n_labels, np.int8)]).astype(np.float64) + 1.0
+    graph = coo_matrix((data, (rows, cols)), shape=(m + 1, m + 1)).tocsr()
+    graph.sum_duplicates()
+    _, pred = breadth_first_order(graph, root_node, directed=False, return_predecessors=True)
+    pred = pred[:m].astype(np.int64)
+    parent = np.where(pred == root_node, np.arange(m), pred)
+    flip = np.zeros(m, dtype=np.int8)
+    child = np.flatnonzero(parent != np.arange(m))
+    if len(child):
+        flip[child] = (np.asarray(graph[child, parent[child]]).ravel() > 1.5).astype(np.int8)
+    ptr = parent.copy()
+    while np.any(ptr != ptr[ptr]):  # pointer jumping: flip parity along the path to the root
+        flip ^= flip[ptr]
+        ptr = ptr[ptr]
+    out = faces.copy()
+    out[flip == 1] = out[flip == 1][:, ::-1]
+    return labels, out, edge
+
+
+def _six_volume(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
+                n_labels: int) -> np.ndarray:
+    """Six times the signed volume of each labelled set of faces (metres cubed)."""
+    t = vertices[faces] - vertices.mean(axis=0)
+    six_vol = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
+    return np.bincount(labels, weights=six_vol, minlength=n_labels)
+
+
+def _closed(labels: np.ndarray, edge: np.ndarray, n_labels: int) -> np.ndarray:
+    """(n_labels,) bool: every edge a labelled set of faces uses, it uses exactly twice."""
+    key = labels[np.arange(len(edge)) // 3].astype(np.int64) * (int(edge.max()) + 1) + edge
+    uniq, counts = np.unique(key, return_counts=True)
+    bad = np.zeros(n_labels, dtype=bool)
+    bad[(uniq[counts != 2] // (int(edge.max()) + 1))] = True
+    return ~bad
+
+
+MAX_CYCLES = 16  # independent closed sets of a group searched exhaustively for shells
+
+
+def _null_space_mod2(matrix: np.ndarray) -> np.ndarray:
+    """Basis (d, k) of the vectors x in GF(2)^k with x @ matrix = 0 (mod 2)."""
+    k = len(matrix)
+    rows = np.concatenate([matrix % 2, np.eye(k, dtype=matrix.dtype)], axis=1).astype(np.uint8)
+    n = matrix.shape[1]
+    pivot_row = 0
+    for col in range(n):
+        hits = np.flatnonzero(rows[pivot_row:, col]) + pivot_row
+        if len(hits) == 0:
+            continue
+        rows[[pivot_row, hits[0]]] = rows[[hits[0], pivot_row]]
+        others = np.flatnonzero(rows[:, col])
+        others = others[others != pivot_row]
+        rows[others] ^= rows[pivot_row]
+        pivot_row += 1
+        if pivot_row == k:
+            break
+    return rows[pivot_row:, n:]
+
+
+class _Patches:
+    """Per-patch lookups for :func:`_orient_groups`: faces, half-edges, a probe point pair."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
+                 edge: np.ndarray) -> None:
+        self.vertices, self.faces, self.edge = vertices, faces, edge
+        n_p = int(labels.max()) + 1
+        self.face_order = np.argsort(labels, kind="stable")
+        self.face_start = np.searchsorted(labels[self.face_order], np.arange(n_p + 1))
+        self.size = np.diff(self.face_start)
+        tri = vertices[faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        twice_area = np.linalg.norm(normal, axis=1)
+        flat = np.abs(normal[:, 2]) > 1e-12 * np.maximum(1.0, twice_area)  # not a wall
+        self.flat = np.bincount(labels, weights=flat, minlength=n_p).astype(np.int64)
+        # the largest face of each patch: probes just off its centre, on both sides
+        starts = zip(self.face_start[:-1], self.face_start[1:], strict=True)
+        best = self.face_order[self.face_start[:-1] + np.array(
+            [np.argmax(twice_area[self.face_order[a:b]]) if b > a else 0 for a, b in starts],
+            dtype=np.int64)]
+        unit = normal[best] / np.maximum(twice_area[best], 1e-300)[:, None]
+        offset = 1e-4 * np.sqrt(twice_area[best] / 2)[:, None] * unit
+        centre = tri[best].mean(axis=1)
+        self.probe_out, self.probe_in = centre + offset, centre - offset
+        _, triple = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True)
+        self.triple = triple.ravel()  # faces with the same three vertices share an id
+
+    def face_index(self, patches: np.ndarray) -> np.ndarray:
+        return np.concatenate([self.face_order[self.face_start[p]:self.face_start[p + 1]]
+                               for p in patches])
+
+    def half_edges(self, patches: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(edge ids, owning patch) of the patches' half-edges."""
+        f = self.face_index(patches)
+        owner = np.repeat(np.repeat(patches, self.size[patches]), 3)
+        return self.edge[(3 * f[:, None] + np.arange(3)).ravel()], owner
+
+
+def _parity_orient(pt: _Patches, members: np.ndarray) -> tuple[list[np.ndarray], bool]:
+    """Orient each patch in ``members`` (a closed surface mod 2) by ray parity within it.
+
+    A patch's outward side is the one outside the members' surface; a patch with the same
+    parity on both sides lies inside (or outside) the whole surface on both sides and bounds
+    nothing (one of two coincident faces, or a wall between two touching solids) and is left
+    out. Returns (oriented faces kept, whether any patch bounds a volume).
+    """
+    parity = InsideTest(pt.vertices, pt.faces[pt.face_index(members)], orient=False,
+                        signed=False)
+    side = parity.winding(np.concatenate([pt.probe_out[members], pt.probe_in[members]])) % 2
+    out_side, in_side = side[:len(members)], side[len(members):]
+    kept = []
+    for p, o, i in zip(members, out_side, in_side, strict=True):
+        if o != i:
+            f = pt.faces[pt.face_index(np.array([p]))]
+            kept.append(f if o == 0 else f[:, ::-1])
+    return kept, bool(np.any(out_side != in_side))
+
+
+def _orient_groups(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
+                   edge: np.ndarray, open_patches: np.ndarray) -> np.ndarray:
+    """Faces of the open patches that, glued at their shared (non-manifold) edges, close.
+
+    Patches of a solid are cut apart where its edges are shared with other solids (two
+    buildings with a common wall or roof, a box nested against another's face). Open patches
+    sharing edges are grouped, and patches holding an edge used once by the rest of their
+    group (the rim of a ground sheet) peeled off until none is. The closed sets of patches
+    (every edge used an even number of times: the null space mod 2 of the patch x edge
+    incidence) are taken smallest first (fewest faces), skipping sets of coincident triangles,
+    which bound nothing, each one a shell oriented by ray parity (:func:`_parity_orient`).
+    Where more than ``MAX_CYCLES`` independent closed sets make the search too large, the
+    group is oriented as a whole by its signed volume (right unless it mixes inside-out and
+    well-formed solids). Patches in no closed set are left out. Returns the faces to keep.
+    """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    m = len(faces)
-    rows = np.repeat(np.arange(m), 3)
-    graph = coo_matrix((np.ones(3 * m), (rows, faces.ravel())), shape=(m, n_vertices)).tocsr()
-    vertex_graph = graph.T @ graph  # vertices sharing a face
-    _, vertex_labels = connected_components(vertex_graph, directed=False)
-    return vertex_labels[faces[:, 0]]
+    pt = _Patches(vertices, faces, labels, edge)
+    he, he_owner = pt.half_edges(open_patches)
+    n_p = int(labels.max()) + 1
+    n_e = int(edge.max()) + 1
+    graph = coo_matrix((np.ones(len(he)), (he_owner, n_p + he)), shape=(n_p + n_e, n_p + n_e))
+    _, group = connected_components(graph, directed=False)
+    by_group = open_patches[np.argsort(group[open_patches], kind="stable")]
+    bounds = np.flatnonzero(np.diff(group[by_group])) + 1
+    keep: list[np.ndarray] = []
+    for members in np.split(by_group, bounds):
+        while len(members):  # peel patches with an edge used once by the rest
+            e, owner = pt.half_edges(members)
+            _, inverse, uses = np.unique(e, return_inverse=True, return_counts=True)
+            rim = np.unique(owner[uses[inverse.ravel()] == 1])
+            if len(rim) == 0:
+                break
+            members = np.setdiff1d(members, rim)
+        if len(members) == 0:
+            continue
+        # closed sets of patches: the null space (mod 2) of the patch x edge incidence
+        e, owner = pt.half_edges(members)
+        _, e_index = np.unique(e, return_inverse=True)
+        local_p = np.searchsorted(members, owner)
+        incidence = np.zeros((len(members), int(e_index.max()) + 1), dtype=np.int64)
+        np.add.at(incidence, (local_p, e_index.ravel()), 1)
+        basis = _null_space_mod2(incidence)
+        if len(basis) == 0:
+            continue
+        if len(basis) == 1:  # one closed set: the whole group
+            keep += _parity_orient(pt, members[basis[0].astype(bool)])[0]
+            continue
+        if len(basis) > MAX_CYCLES:  # too many to search: one vote over the group
+            f = faces[pt.face_index(members)]
+            vol = _six_volume(vertices, f, np.zeros(len(f), dtype=np.int64), 1)[0]
+            keep.append(f if vol >= 0 else f[:, ::-1])
+            continue
+        d = len(basis)
+        combo = (np.arange(1, 2 ** d)[:, None] >> np.arange(d)) & 1
+        sets = (combo @ basis.astype(np.int64)) % 2  # every closed set, as patch bits
+        # skipped without a ray test: sets of walls only (nothing for a vertical ray to cross)
+        # and sets made only of coincident triangles (same three vertices): they bound nothing
+        f_index = pt.face_index(members)
+        _, t_index = np.unique(pt.triple[f_index], return_inverse=True)
+        face_patch = np.repeat(np.arange(len(members)), pt.size[members])
+        patch_triple = np.zeros((len(members), int(t_index.max()) + 1), dtype=np.int64)
+        np.add.at(patch_triple, (face_patch, t_index.ravel()), 1)
+        flat = sets @ pt.flat[members] > 0
+        n_faces = sets @ pt.size[members]
+        taken = np.zeros(len(members), dtype=np.int64)
+        todo = np.flatnonzero(flat)[np.argsort(n_faces[flat], kind="stable")]
+        while len(todo):  # smallest first, each disjoint from the shells already taken
+            chosen = sets[todo[0]].astype(bool)
+            todo = todo[1:]
+            if not np.any(patch_triple[chosen].sum(axis=0) % 2):
+                continue
+            kept, bounded = _parity_orient(pt, members[chosen])
+            if bounded:
+                keep += kept
+                taken |= chosen
+                todo = todo[~np.any(sets[todo] & taken, axis=1)]
+    return np.concatenate(keep) if keep else np.zeros((0, 3), dtype=np.int64)
 
 
 def outward_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Faces with every connected component oriented to a positive signed volume."""
+    """The faces of the scene's closed shells, each oriented to a positive signed volume.
+
+    A shell is a set of faces joined across edges that exactly two faces use, its orientation
+    made consistent face to face and then chosen by its own signed volume, so one inside-out
+    building does not turn another that touches it (at a vertex, an edge or a face) inside
+    out. Shells cut apart at edges shared with other buildings are glued back by
+    :func:`_orient_groups`. Open surfaces (a ground sheet, a facade without its building)
+    bound no volume: they are left out of the inside test (they are still obstacles for the
+    collision checks). Returns (k, 3) vertex indices, k <= len(faces).
+    """
     faces = np.asarray(faces, dtype=np.int64)
+    vertices = np.asarray(vertices, dtype=np.float64)
     if len(faces) == 0:
         return faces
-    tri = vertices[faces]
-    centre = vertices.mean(axis=0)
-    t = tri - centre
-    six_vol = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
-    labels = _component_labels(faces, len(vertices))
-    volume = np.bincount(labels, weights=six_vol)
-    flip = volume[labels] < 0
-    out = faces.copy()
+    labels, faces, edge = _patches(faces)
+    n_labels = int(labels.max()) + 1
+    closed = _closed(labels, edge, n_labels)
+    volume = _six_volume(vertices, faces, labels, n_labels)
+    shell = closed[labels]
+    out = faces[shell].copy()
+    flip = volume[labels[shell]] < 0
     out[flip] = out[flip][:, ::-1]
+    open_patches = np.flatnonzero(~closed)
+    if len(open_patches):
+        out = np.concatenate([out, _orient_groups(vertices, faces, labels, edge, open_patches)])
     return out
 
 
@@ -61,13 +301,19 @@ class InsideTest:
 
     Args:
         vertices: (n, 3) metres, z up.
-        faces: (m, 3) vertex indices; components are re-oriented outward.
+        faces: (m, 3) vertex indices; closed shells are re-oriented outward and open
+            surfaces left out (:func:`outward_faces`).
         cell: grid cell size in metres (default: chosen from the scene's size).
+        orient: re-orient and select the faces as above; False takes them as given.
+        signed: count crossings with the sign of the face's normal (the winding number);
+            False counts every crossing as 1 (so ``winding() % 2`` is the ray parity).
     """
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray, cell: float | None = None) -> None:
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, cell: float | None = None,
+                 orient: bool = True, signed: bool = True) -> None:
         v = np.asarray(vertices, dtype=np.float64)
-        f = outward_faces(v, faces)
+        f = outward_faces(v, faces) if orient else np.asarray(faces, dtype=np.int64)
+        self.n_faces = len(f)
         a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
         normal = np.cross(b - a, c - a)
         # twice the signed projected area; vertical triangles cannot be crossed by the ray
@@ -76,7 +322,7 @@ class InsideTest:
         self.n_triangles = len(a)
         self._a = a
         self._slope = -normal[:, :2] / normal[:, 2:3]  # z = a.z + slope . (p - a)
-        self._sign = np.sign(normal[:, 2])
+        self._sign = np.sign(normal[:, 2]) if signed else np.ones(len(normal))
         # canonical edges: (u, v) sorted lexicographically by (x, y); side of the third vertex
         us, vs, sides = [], [], []
         for p, q, w in ((a, b, c), (b, c, a), (c, a, b)):
@@ -123,7 +369,7 @@ class InsideTest:
         self._cell_tris = tri[order]
         self._cell_start = np.searchsorted(cells[order], np.arange(self._shape.prod() + 1))
         # highest triangle point per cell: a point above it has nothing above it to cross
-        top = np.max(np.stack([a[:, 2], b[:, 2], c[:, 2]], axis=1), axis=1) if len(a) else a
+        top = np.max(np.stack([a[:, 2], b[:, 2], c[:, 2]], axis=1), axis=1)
         self._cell_top = np.full(self._shape.prod(), -np.inf)
         np.maximum.at(self._cell_top, cells, top[tri])
 

@@ -12,13 +12,29 @@ from urban.collision import UrbanChecker
 from urban.inside import InsideTest
 
 
-def _mesh(boxes, merge=True):
+def _mesh(boxes, merge=True, flips=(), ground=None):
+    """Boxes (``flips[i]``: box i written inside out) and an optional open ground sheet at
+    z = 0: "corner" a quad with a corner on the lattice origin, "grid" a unit-lattice sheet
+    whose edges coincide with box bottoms."""
     parts = []
-    for b in boxes:
+    for i, b in enumerate(boxes):
         lo, hi = np.array(b[:3], float), np.array(b[3:], float)
         m = trimesh.creation.box(extents=hi - lo)
         m.apply_translation((lo + hi) / 2)
+        if i < len(flips) and flips[i]:
+            m.invert()
         parts.append(m)
+    if ground == "corner":
+        parts.append(trimesh.Trimesh([[0, 0, 0], [30, 0, 0], [30, 30, 0], [0, 30, 0]],
+                                     [[0, 1, 2], [0, 2, 3]], process=False))
+    elif ground == "grid":
+        g = np.arange(0, 11)
+        x, y = np.meshgrid(g, g, indexing="ij")
+        v = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+        i = (x[:-1, :-1] * 11 + y[:-1, :-1]).ravel()
+        f = np.concatenate([np.column_stack([i, i + 11, i + 12]),
+                            np.column_stack([i, i + 12, i + 1])])
+        parts.append(trimesh.Trimesh(v, f, process=False))
     mesh = trimesh.util.concatenate(parts)
     if merge:  # as load_scene does: touching boxes then share vertices and edges
         mesh.merge_vertices()
@@ -37,13 +53,15 @@ _box = st.tuples(*[st.integers(0, 6)] * 3, *[st.integers(1, 4)] * 3).map(
     lambda t: (t[0], t[1], t[2], t[0] + t[3], t[1] + t[4], t[2] + t[5]))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(boxes=st.lists(_box, min_size=1, max_size=6), seed=st.integers(0, 2**32 - 1),
-       merge=st.booleans(), flip=st.booleans())
-def test_inside_matches_an_exact_oracle_on_random_overlapping_boxes(boxes, seed, merge, flip):
-    vertices, faces = _mesh(boxes, merge)
-    if flip:  # an inside-out export is re-oriented
-        faces = faces[:, ::-1]
+       merge=st.booleans(), flips=st.lists(st.booleans(), min_size=6, max_size=6),
+       ground=st.sampled_from([None, "corner", "grid"]))
+def test_inside_matches_an_exact_oracle_on_random_overlapping_boxes(boxes, seed, merge, flips,
+                                                                    ground):
+    # some boxes inside-out, touching well-formed ones; an open ground sheet sharing their
+    # vertices and edges: each closed box is oriented on its own, the sheet bounds nothing
+    vertices, faces = _mesh(boxes, merge, flips, ground)
     rng = np.random.default_rng(seed)
     # points on the half-lattice (never on a face) and on edges/vertices in projection
     points = rng.integers(-2, 22, size=(400, 3)) / 2.0 + 0.25
@@ -58,6 +76,22 @@ def test_inside_matches_an_exact_oracle_on_random_overlapping_boxes(boxes, seed,
     assert decided[400:].sum() > 50  # many rays run exactly along edges and through corners
     test = InsideTest(vertices, faces)
     assert np.array_equal(test(points)[decided], truth[decided])
+
+
+def test_an_inside_out_building_touching_another_does_not_turn_it_inside_out():
+    # the second box shares an edge with the first and is written inside out; both are solid
+    boxes = [(0, 0, 0, 10, 10, 10), (10, 0, 0, 20, 10, 20)]
+    vertices, faces = _mesh(boxes, flips=(False, True))
+    points = np.array([[5.0, 5, 5], [15, 5, 5], [15, 5, 15], [5, 5, 15]])
+    assert InsideTest(vertices, faces)(points).tolist() == [True, True, True, False]
+
+
+def test_a_ground_sheet_sharing_a_building_corner_is_left_out():
+    boxes = [(0, 0, 0, 10, 10, 30)]
+    vertices, faces = _mesh(boxes, ground="corner")
+    test = InsideTest(vertices, faces)
+    assert test.n_faces == 12  # the sheet's two triangles bound no volume
+    assert test.winding(np.array([[5.0, 5, 5], [5, 5, 25], [50, 50, -5]])).tolist() == [1, 1, 0]
 
 
 def test_open3d_parity_misses_overlaps_and_the_checker_does_not():
