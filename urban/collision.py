@@ -95,10 +95,10 @@ class UrbanChecker:
         self._raycast.add_triangles(o3d.core.Tensor(scene.vertices.astype(np.float32)),
                                     o3d.core.Tensor(scene.faces.astype(np.uint32)))
         self._o3c = o3d.core
-        from urban.inside import InsideTest
+        from urban import inside
 
-        self._inside = InsideTest(scene.vertices, scene.faces)
-        text = (f"UrbanChecker|{scene.fingerprint()}|{self.vehicle}|{self.band}")
+        self._inside = inside.InsideTest(scene.vertices, scene.faces)
+        text = f"UrbanChecker|{scene.fingerprint()}|{self.vehicle}|{self.band}|{inside.VERSION}"
         self._fingerprint = hashlib.sha256(text.encode()).hexdigest()[:32]
         self.fcl_calls = 0
 

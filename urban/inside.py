@@ -27,6 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# bumped whenever the inside test can answer differently, so checker fingerprints (and the
+# roadmap files keyed on them) made with an older test are not trusted
+VERSION = "inside-2: closed shells oriented one by one, open surfaces left out"
 CHUNK_PAIRS = 4_000_000  # (point, candidate triangle) pairs evaluated per batch
 
 

@@ -112,3 +112,14 @@ def test_moves_between_free_nodes_skip_the_end_checks_with_the_same_verdicts(cit
     assert np.array_equal(checker.segments_free_from_free(a, b), full)
     saved = (c1 - c0) - (checker.fcl_calls - c1)
     assert saved > 0 if not fast_path else saved >= 0  # the end poses are not queried again
+
+
+def test_the_fingerprint_changes_with_the_inside_test_version(city_scene, monkeypatch):
+    # roadmaps are trusted only for the checker that built them: a changed inside test
+    # (issue 13 review: orientation per closed shell) must not reuse older roadmap files
+    import urban.inside
+
+    before = UrbanChecker(city_scene).fingerprint()
+    assert UrbanChecker(city_scene).fingerprint() == before
+    monkeypatch.setattr(urban.inside, "VERSION", urban.inside.VERSION + "-next")
+    assert UrbanChecker(city_scene).fingerprint() != before
