@@ -225,10 +225,10 @@ def validate_sidecar(meta: dict, where: str) -> dict:
         if out["origin"] is None:
             raise InputError(f"scene sidecar {where}: crs needs an origin (lat, lon, alt of the "
                              "scene's (0, 0, 0)): add \"origin\" to the sidecar")
-        from cargo_prm.missions.geo import parse_crs
+        from cargo_prm.missions.geo import check_crs_area
 
         try:
-            parse_crs(crs)
+            check_crs_area(crs, out["origin"][0], out["origin"][1], "the scene origin")
         except InputError as exc:
             raise InputError(f"scene sidecar {where}: {exc}") from None
         out["crs"] = f"EPSG:{crs}" if isinstance(crs, int) else crs
@@ -328,6 +328,14 @@ def load_scene(path: str | Path) -> Scene:
         e0, n0 = ProjectedFrame(crs, meta["origin"]).grid_origin
         vertices[:, 0] += meta["crs_offset"][0] - e0
         vertices[:, 1] += meta["crs_offset"][1] - n0
+    if crs is not None:  # the CRS's metres must be ground metres over the whole scene
+        from cargo_prm.missions.geo import ProjectedFrame, check_crs_area
+
+        lo, hi = vertices[:, :2].min(axis=0), vertices[:, :2].max(axis=0)
+        corners = np.array([[0, 0, 0], [lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0],
+                            [lo[0], hi[1], 0]], dtype=float)
+        lat, lon, _ = ProjectedFrame(crs, meta["origin"]).to_geodetic(corners)
+        check_crs_area(crs, lat, lon, f"scene {path}")
     tri = vertices[all_faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     if not np.any(area > 1e-12):

@@ -85,6 +85,44 @@ def parse_crs(crs: str | int):
     return parsed
 
 
+MAX_SCALE_ERROR = 0.005  # a CRS whose metres differ from ground metres by more is refused
+
+
+def check_crs_area(crs: str | int, lat, lon, what: str = "the scene") -> None:
+    """Refuse a projected CRS whose metres are not ground metres over ``what``.
+
+    ``lat``, ``lon`` (degrees WGS84; the first point is the origin) must lie inside the CRS's
+    area of use (where it has one: a PROJ string has none), and the point scale factor
+    (pyproj's meridional and parallel scale) at every point must be within
+    ``MAX_SCALE_ERROR`` of 1: the planner takes mesh coordinates for metres, so a web
+    Mercator scene (EPSG:3857, scale 2.0 at 60 degrees north) would double every clearance
+    in the mesh's favour. :class:`InputError` naming the scale or the area otherwise.
+    """
+    from pyproj import Proj
+
+    parsed = parse_crs(crs)
+    lat = np.atleast_1d(np.asarray(lat, dtype=float))
+    lon = np.atleast_1d(np.asarray(lon, dtype=float))
+    area = parsed.area_of_use
+    if area is not None:
+        west, south, east, north = area.bounds
+        in_lon = (west <= lon[0] <= east) if west <= east else (lon[0] >= west or lon[0] <= east)
+        if not (south <= lat[0] <= north and in_lon):
+            name = area.name.split(",")[0].split(" - ")[0].rstrip(".")
+            raise InputError(f"crs {crs!r} is made for {name} (lat {south}..{north}, lon "
+                             f"{west}..{east}), not for {what} at ({lat[0]:.5f}, {lon[0]:.5f}); "
+                             "give the projected CRS the mesh is in")
+    factors = Proj(parsed).get_factors(lon, lat, errcheck=False)
+    scale = np.concatenate([np.atleast_1d(factors.meridional_scale),
+                            np.atleast_1d(factors.parallel_scale)])
+    worst = float(scale[np.argmax(np.abs(np.nan_to_num(scale, nan=np.inf) - 1.0))])
+    if not np.isfinite(worst) or abs(worst - 1.0) > MAX_SCALE_ERROR:
+        raise InputError(f"crs {crs!r} has a scale factor of {worst:.4f} over {what} (more than "
+                         f"{MAX_SCALE_ERROR:.1%} from 1): its metres are not metres on the ground;"
+                         " use a conformal grid made for the area (its UTM zone or national "
+                         "grid) and export the mesh in it")
+
+
 @dataclass(frozen=True)
 class ProjectedFrame:
     """Scene metres in a projected CRS, relative to the origin's grid position.

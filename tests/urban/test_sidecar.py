@@ -47,6 +47,11 @@ def _scene_file(tmp_path, sidecar: dict | None, vertices_offset=(0.0, 0.0), name
     ({"up": "z", "origin": HELSINKI, "crs": "EPSG:4326"}, "not a projected CRS"),
     ({"up": "z", "origin": HELSINKI, "crs": "EPSG:2277"}, "only metre grids"),  # US feet
     ({"up": "z", "origin": HELSINKI, "crs_offset": [1, 2]}, "crs_offset needs crs"),
+    # web Mercator metres are half a ground metre at Helsinki: clearances would be doubled
+    ({"up": "z", "origin": HELSINKI, "crs": "EPSG:3857"}, r"scale factor of 2\.0103"),
+    ({"up": "z", "origin": HELSINKI, "crs": "EPSG:3395"}, r"scale factor of 2\.005"),
+    # a UTM zone far from the scene: outside its area of use (and 0.9 % off in scale)
+    ({"up": "z", "origin": HELSINKI, "crs": "EPSG:32632"}, r"made for Between 6°E and 12°E"),
     (None, "has no sidecar"),
 ])
 def test_bad_sidecars_are_one_line_errors_naming_the_key(tmp_path, sidecar, message):
@@ -122,3 +127,14 @@ def test_toml_sidecar_with_crs_and_epsg_integer(tmp_path):
                                         'lon = 24.94\nalt = 12.0\n')
     scene = load_scene(path)
     assert scene.crs == "EPSG:32635" and scene.georeferenced
+
+
+def test_a_crs_off_scale_at_the_far_side_of_the_scene_is_refused(tmp_path):
+    # a transverse Mercator on the origin's meridian (a PROJ string: no area of use) is exact
+    # at the origin but 0.9 % off 750 km east of it: the scene's extent decides
+    crs = "+proj=tmerc +lat_0=60.17 +lon_0=24.94 +k=1 +x_0=0 +y_0=0 +ellps=GRS80 +units=m"
+    sidecar = {"up": "z", "origin": HELSINKI, "crs": crs}
+    assert load_scene(_scene_file(tmp_path, sidecar)).crs == crs  # a 2 km scene is fine
+    path = _scene_file(tmp_path, sidecar, vertices_offset=(750_000.0, 0.0), name="wide")
+    with pytest.raises(InputError, match=r"scale factor of 1\.00[6-9]\d* over scene .*wide"):
+        load_scene(path)
