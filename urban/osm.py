@@ -207,6 +207,15 @@ def utm_crs(lat: float, lon: float) -> str:
     return f"EPSG:{(32600 if lat >= 0 else 32700) + zone}"
 
 
+def _check_crs_over(crs: str, bbox: tuple[float, float, float, float]) -> None:
+    """Refuse ``crs`` unless its metres are ground metres over ``bbox`` (S, W, N, E degrees)
+    (:func:`cargo_prm.missions.geo.check_crs_area`; the first point is the centre)."""
+    from cargo_prm.missions.geo import check_crs_area
+
+    s, w, n, e = bbox
+    check_crs_area(crs, [(s + n) / 2, s, s, n, n], [(w + e) / 2, w, e, e, w], "the --bbox")
+
+
 def _project(geom, transformer, e0: float, n0: float):
     import shapely
 
@@ -323,6 +332,10 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
     outputs = OutputFiles(scene=out, sidecar=out.with_suffix(".json"))  # checked before work
     if not math.isfinite(ground_alt):
         raise InputError("--ground-alt must be a number of metres above mean sea level")
+    if crs is not None:  # a bad --crs is refused before the extract is read
+        parse_crs(crs)
+        if bbox is not None:
+            _check_crs_over(crs, bbox)
 
     summary = ImportSummary()
     log(f"reading   {source} ...")
@@ -338,7 +351,7 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
         bbox = (s, w, n, e)
     lat0, lon0 = (bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2
     crs = crs or utm_crs(lat0, lon0)
-    parse_crs(crs)
+    _check_crs_over(crs, bbox)
     forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
     e0, n0 = forward.transform(lon0, lat0)
     log(f"extruding {len(footprints)} footprints in {crs} ...")

@@ -110,6 +110,15 @@ def test_footprints_with_courtyards_touching_buildings_and_raised_parts(tmp_path
     (["{extract}", "--out", "{tmp}/c.glb"], "--ground-alt"),
     (["{extract}", "--out", "{tmp}/c.glb", "--ground-alt", "10", "--crs", "EPSG:4326"],
      "not a projected CRS"),
+    # the --crs is checked before the extract is read (this one is unreadable)
+    (["{tmp}/junk.osm", "--out", "{tmp}/c.glb", "--ground-alt", "10", "--crs", "EPSG:4326"],
+     "not a projected CRS"),
+    (["{tmp}/junk.osm", "--out", "{tmp}/c.glb", "--ground-alt", "10", "--crs", "EPSG:3857",
+      "--bbox", "60.16,24.93,60.18,24.95"], "scale factor of 2.01"),
+    (["{extract}", "--out", "{tmp}/c.glb", "--ground-alt", "10", "--crs", "EPSG:3857"],
+     "scale factor of 2.01"),
+    (["{extract}", "--out", "{tmp}/c.glb", "--ground-alt", "10", "--crs", "EPSG:32632"],
+     "made for Between 6°E and 12°E"),
 ])
 def test_bad_osm_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, message):
     (tmp_path / "junk.osm").write_text("<osm><node id=")
