@@ -23,6 +23,7 @@ from pymavlink import mavutil  # noqa: E402  (MAVLINK20 is set by the sitl packa
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from sitl import mission_store
+from sitl.touchdown import landing_floor
 from sitl.vehicle import MODE_NAMES, MODES, Vehicle
 
 DEFAULT_RATES = {"HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "GLOBAL_POSITION_INT": 10.0,
@@ -122,6 +123,7 @@ class Autopilot:
             if remaining <= 1e-9:
                 break
             dt = min(chunk, remaining)
+            self.vehicle.floor = landing_floor(self)  # touchdown on a roof too
             for event in self.vehicle.step(dt):
                 self._on_vehicle_event(event)
             self._guidance()

@@ -51,6 +51,7 @@ class Vehicle:
         self.mode = MODES["STABILIZE"]
         self.landed = True
         self.crashed = False
+        self.floor = 0.0  # touchdown height, m up in the home frame (sitl.touchdown)
         self.target: np.ndarray | None = None
         self.time = 0.0
         self.max_swing = 0.0
@@ -78,7 +79,7 @@ class Vehicle:
         return float(swing_angle(self.state)[0])
 
     def on_ground(self) -> bool:
-        return self.position[2] <= 0.05
+        return self.position[2] <= self.floor + 0.05
 
     # ----------------------------------------------------------------- control
     def _command(self) -> np.ndarray:
@@ -121,7 +122,7 @@ class Vehicle:
                 self.time += self.physics_dt
                 continue
             if self.landed:
-                if self.target is None or self.target[2] <= 0.05:
+                if self.target is None or self.target[2] <= self.floor + 0.05:
                     self.time += self.physics_dt
                     continue
                 self.landed = False  # take-off
@@ -133,9 +134,9 @@ class Vehicle:
             new, tension = step_one(self.state[0], self._a_hold, self._packed, self.physics_dt)
             self.state[0] = new
             self.time += self.physics_dt
-            if self.state[0, 2] <= 0.0 and self.state[0, 5] <= 0.0:
+            if self.state[0, 2] <= self.floor and self.state[0, 5] <= 0.0:
                 speed = np.linalg.norm(self.velocity)
-                self.state[0, 2] = 0.0
+                self.state[0, 2] = self.floor
                 self.state[0, VEL] = 0.0
                 self.landed = True
                 if speed > 3.0:
