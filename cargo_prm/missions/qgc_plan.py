@@ -108,22 +108,54 @@ def _fence_dict(fence: Geofence | None) -> dict:
     return out
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _read_fence(doc: dict) -> Geofence | None:
+    """The plan's ``geoFence``, validated key by key (:class:`InputError` naming the key)."""
     fence = doc.get("geoFence")
-    if not isinstance(fence, dict) or fence.get("version") != 2:
+    if fence is None:
+        return None
+    if not isinstance(fence, dict):
+        raise InputError("geoFence must be an object with \"polygons\", \"circles\" and "
+                         "\"version\" (as QGroundControl saves it)")
+    if fence.get("version") != 2:
         return None  # QGroundControl ignores version 1 fences too
+    raw_polygons = fence.get("polygons", [])
+    if not isinstance(raw_polygons, list):
+        raise InputError("geoFence.polygons must be a list of polygons")
     polygons = []
-    for poly in fence.get("polygons", []):
+    for i, poly in enumerate(raw_polygons):
+        key = f"geoFence.polygons[{i}]"
+        if not isinstance(poly, dict):
+            raise InputError(f"{key} must be an object with \"inclusion\" and \"polygon\"")
         if not poly.get("inclusion", False):
-            raise InputError("exclusion geofence polygons are not supported (only inclusion)")
-        polygons.append(tuple((float(p[0]), float(p[1])) for p in poly["polygon"]))
-    if fence.get("circles"):
-        raise InputError("geofence circles are not supported (only inclusion polygons)")
+            raise InputError(f"{key}: exclusion geofence polygons are not supported (only "
+                             "inclusion)")
+        points = poly.get("polygon")
+        if not isinstance(points, list) or not all(
+                isinstance(p, list) and len(p) >= 2 and _is_number(p[0]) and _is_number(p[1])
+                for p in points):
+            raise InputError(f"{key}.polygon must be a list of [lat, lon] pairs in degrees")
+        polygons.append(tuple((float(p[0]), float(p[1])) for p in points))
+    circles = fence.get("circles", [])
+    if not isinstance(circles, list):
+        raise InputError("geoFence.circles must be a list")
+    if circles:
+        raise InputError("geoFence.circles: geofence circles are not supported (only inclusion "
+                         "polygons)")
     if not polygons:
         return None
     band = fence.get(BAND_KEY)
+    if band is not None and not (isinstance(band, list) and len(band) == 2
+                                 and all(_is_number(v) for v in band)):
+        raise InputError(f"geoFence.{BAND_KEY} must be [min, max] metres above home")
     lo, hi = (float(band[0]), float(band[1])) if band is not None else (None, None)
-    return Geofence(tuple(polygons), lo, hi)
+    try:
+        return Geofence(tuple(polygons), lo, hi)
+    except InputError as exc:
+        raise InputError(f"geoFence: {exc}") from None
 
 
 def write_plan(path: str | Path, mission: Mission) -> None:

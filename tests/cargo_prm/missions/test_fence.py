@@ -72,3 +72,32 @@ def test_mission_info_shows_the_fence(tmp_path, capsys):
     write_mission(tmp_path / "m.plan", _mission(Geofence((SQUARE,), 10.0, 120.0)))
     code, out, _ = run(capsys, "mission", "info", str(tmp_path / "m.plan"))
     assert code == 0 and "fence     1 inclusion polygon(s) of 4 vertices, 10 to 120 m" in out
+
+
+@pytest.mark.parametrize("fence,key", [
+    ("square", "geoFence must be an object"),
+    ({"version": 2, "polygons": "abc"}, "geoFence.polygons must be a list"),
+    ({"version": 2, "polygons": ["abc"]}, r"geoFence.polygons\[0\] must be an object"),
+    ({"version": 2, "polygons": [{"inclusion": True, "polygon": 5}]},
+     r"geoFence.polygons\[0\].polygon must be a list of \[lat, lon\]"),
+    ({"version": 2, "polygons": [{"inclusion": True, "polygon": [[47.0, "x"]]}]},
+     r"geoFence.polygons\[0\].polygon must be a list"),
+    ({"version": 2, "polygons": [{"inclusion": True, "polygon": [[47.0, 8.0], [47.1, 8.0]]}]},
+     "geoFence: a geofence polygon needs at least three vertices"),
+    ({"version": 2, "circles": {"r": 5}}, "geoFence.circles must be a list"),
+    ({"version": 2, "polygons": [{"inclusion": True, "polygon": [list(v) for v in SQUARE]}],
+      "cargo_prm_altitude_band_m": [10]}, "cargo_prm_altitude_band_m must be"),
+])
+def test_a_malformed_plan_geofence_is_bad_input_naming_the_file_and_key(tmp_path, capsys,
+                                                                        fence, key):
+    from tests.cli_helpers import one_line, run
+
+    write_mission(tmp_path / "m.plan", _mission(None))
+    doc = json.loads((tmp_path / "m.plan").read_text())
+    doc["geoFence"] = fence
+    (tmp_path / "m.plan").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=key) as info:
+        read_mission(tmp_path / "m.plan")
+    assert str(info.value).startswith(str(tmp_path / "m.plan"))
+    code, _, err = run(capsys, "mission", "info", str(tmp_path / "m.plan"))
+    assert code == 2 and "m.plan" in one_line(err)
