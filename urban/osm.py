@@ -207,6 +207,30 @@ def utm_crs(lat: float, lon: float) -> str:
     return f"EPSG:{(32600 if lat >= 0 else 32700) + zone}"
 
 
+def _check_defaults(extras: dict, extent: list, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """``default_start``/``default_goal`` (scene metres, z up) must lie in the planning extent,
+    above the ground and in no building; :class:`InputError` naming the option otherwise."""
+    from urban.inside import InsideTest
+
+    inside = None
+    for key in ("default_start", "default_goal"):
+        if key not in extras:
+            continue
+        p = np.asarray(extras[key], dtype=float)
+        flag = "--" + key.replace("_", "-")
+        (x0, y0), (x1, y1) = extent
+        if not (np.all(np.isfinite(p)) and x0 <= p[0] <= x1 and y0 <= p[1] <= y1):
+            raise InputError(f"{flag} {p[0]:g},{p[1]:g},{p[2]:g} lies outside the scene's "
+                             f"extent x {x0:.0f}..{x1:.0f}, y {y0:.0f}..{y1:.0f} m")
+        if p[2] <= 0.0:
+            raise InputError(f"{flag} {p[0]:g},{p[1]:g},{p[2]:g} is not above the ground "
+                             "(z is metres above it)")
+        inside = inside or InsideTest(vertices, faces)
+        if inside(p[None])[0]:
+            raise InputError(f"{flag} {p[0]:g},{p[1]:g},{p[2]:g} is inside a building; pick a "
+                             "point in a street or above the roofs")
+
+
 def _check_crs_over(crs: str, bbox: tuple[float, float, float, float]) -> None:
     """Refuse ``crs`` unless its metres are ground metres over ``bbox`` (S, W, N, E degrees)
     (:func:`cargo_prm.missions.geo.check_crs_area`; the first point is the centre)."""
@@ -228,16 +252,21 @@ def _project(geom, transformer, e0: float, n0: float):
 
 def extrude(polygons_with_heights, config: OsmImportConfig, summary: ImportSummary,
             progress=None, total: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(shapely polygon in scene metres, min_height, height) -> one mesh of closed prisms:
-    (n, 3) vertices (x east, y north, z up) and (m, 3) faces."""
+    """(shapely polygon in scene metres, min_height, height[, height source]) -> one mesh of
+    closed prisms: (n, 3) vertices (x east, y north, z up) and (m, 3) faces. Height sources
+    are counted in ``summary.heights`` for the buildings kept (dropped slivers are counted in
+    ``summary.skipped``), so the counts add up to ``summary.buildings``."""
     import contextlib
 
     verts, faces, offset = [], [], 0
     task = (progress.task("extruding", total=total, unit="buildings") if progress is not None
             else contextlib.nullcontext())
     with task:
-        for geom, base, height in polygons_with_heights:
-            offset = _extrude_one(geom, base, height, config, summary, verts, faces, offset)
+        for item in polygons_with_heights:
+            kept = summary.buildings
+            offset = _extrude_one(*item[:3], config, summary, verts, faces, offset)
+            if len(item) > 3 and summary.buildings > kept:  # height sources of kept buildings
+                summary.heights[item[3]] += 1
             if progress is not None:
                 task.update(1)
     if not verts:
@@ -355,15 +384,15 @@ def import_osm(source: str | Path, out: str | Path, ground_alt: float,
     forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
     e0, n0 = forward.transform(lon0, lat0)
     log(f"extruding {len(footprints)} footprints in {crs} ...")
-    for f in footprints:
-        summary.heights[f.source] += 1
-    vertices, faces = extrude(((_project(f.lonlat, forward, e0, n0), f.min_height, f.height)
-                               for f in footprints), config, summary, progress, len(footprints))
+    vertices, faces = extrude(((_project(f.lonlat, forward, e0, n0), f.min_height, f.height,
+                                f.source) for f in footprints), config, summary, progress,
+                              len(footprints))
     corners_e, corners_n = forward.transform([bbox[1], bbox[3], bbox[3], bbox[1]],
                                              [bbox[0], bbox[0], bbox[2], bbox[2]])
     ce, cn = np.asarray(corners_e) - e0, np.asarray(corners_n) - n0
     extent = [[float(max(ce[0], ce[3])), float(max(cn[0], cn[1]))],
               [float(min(ce[1], ce[2])), float(min(cn[2], cn[3]))]]  # inside the bbox
+    _check_defaults(extras or {}, extent, vertices, faces)
     sidecar = {
         "name": name or source.name.split(".")[0],
         "description": f"OpenStreetMap buildings of {source.name}, extruded by cargo-prm",

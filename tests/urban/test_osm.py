@@ -186,3 +186,25 @@ def test_shipped_scenes_by_name():
     assert resolve_scene("helsinki") == HELSINKI
     assert resolve_scene(None).name == "downtown.glb"
     assert resolve_scene("no/such.glb").name == "such.glb"  # a path stays a path
+
+
+@pytest.mark.parametrize("flag,value,message", [
+    ("--default-start", "5,0,20", "--default-start 5,0,20 is inside a building"),
+    ("--default-goal", "500,0,20", "--default-goal 500,0,20 lies outside the scene's extent"),
+    ("--default-goal", "-30,15,0", "is not above the ground"),
+])
+def test_default_endpoints_are_checked_at_import(tmp_path, capsys, flag, value, message):
+    # the block's centre is the scene origin: (5, 0) lies in the 30 m tower east of the block
+    _osm_xml(tmp_path / "block.osm")
+    code, _, err = run(capsys, "scene", "from-osm", str(tmp_path / "block.osm"), "--out",
+                       str(tmp_path / "block.glb"), "--ground-alt", "5", f"{flag}={value}")
+    assert code == 2
+    assert message in one_line(err)
+    assert not (tmp_path / "block.glb").exists()
+
+
+def test_height_sources_add_up_to_the_buildings_kept():
+    meta = json.loads(HELSINKI.with_suffix(".json").read_text())
+    sources, skipped = meta["provenance"]["height_sources"], meta["provenance"]["skipped"]
+    assert sum(sources.values()) == meta["buildings"]  # dropped slivers are counted apart
+    assert skipped["too_small"] == 2
