@@ -94,6 +94,23 @@ def write_geojson(path: str | Path, mission: Mission) -> None:
     write_text_atomic(path, json.dumps(to_geojson_dict(mission), indent=2) + "\n")
 
 
+def _ellipsoidal_home(path: Path, lat: float, lon: float, coordinates) -> float:
+    """A home without ``alt_amsl_m``: its third coordinate is metres above the WGS 84
+    ellipsoid (RFC 7946), turned back into AMSL through the geoid."""
+    from cargo_prm.missions.heights import default_geoid
+
+    if len(coordinates) < 3:
+        raise InputError(f"{path}: the home feature has neither an alt_amsl_m property nor a "
+                         "height coordinate; add alt_amsl_m (metres above mean sea level)")
+    geoid = default_geoid()
+    if geoid is None:
+        raise InputError(f"{path}: the home feature has no alt_amsl_m property and its height "
+                         "is ellipsoidal (RFC 7946), but no EGM96 geoid grid is installed to "
+                         "convert it; add alt_amsl_m or install the grid (see "
+                         "cargo_prm/missions/heights.py)")
+    return float(geoid.ellipsoidal_to_amsl(lat, lon, float(coordinates[2]))[0])
+
+
 def read_geojson(path: str | Path) -> Mission:
     path = Path(path)
     try:
@@ -114,8 +131,8 @@ def read_geojson(path: str | Path) -> Mission:
         elif doc.get("heights", {}).get("coordinates") == "amsl":
             alt = homes[0]["geometry"]["coordinates"][2]
         else:
-            raise InputError(f"{path}: the home feature has no alt_amsl_m property (its "
-                             "coordinate height is ellipsoidal by RFC 7946)")
+            alt = _ellipsoidal_home(path, float(lat), float(lon),
+                                    homes[0]["geometry"]["coordinates"])
         home = Home(float(lat), float(lon), float(alt))
         raw = sorted((f for f in features if f["properties"].get("role") == "item"),
                      key=lambda f: int(f["properties"]["index"]))
@@ -136,8 +153,9 @@ def read_geojson(path: str | Path) -> Mission:
                                          for p in f["geometry"]["coordinates"][0][:-1])
                                    for f in fences),
                              props.get("min_alt_rel_home_m"), props.get("max_alt_rel_home_m"))
-    except InputError:
-        raise
+    except InputError as exc:  # from the model (a bad fence, an item): name the file
+        text = str(exc)
+        raise InputError(text if text.startswith(str(path)) else f"{path}: {text}") from None
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise InputError(f"{path} is malformed mission GeoJSON ({exc.__class__.__name__}: "
                          f"{exc})") from None

@@ -186,3 +186,54 @@ def test_invalid_items_are_refused():
         MissionItem(ItemKind.WAYPOINT, 0.0, 0.0, float("nan"))
     with pytest.raises(InputError):
         Mission(Home(0.0, 0.0, 0.0), ())
+
+
+def _without_home_amsl(path):
+    doc = json.loads(path.read_text())
+    home = next(f for f in doc["features"] if f["properties"]["role"] == "home")
+    del home["properties"]["alt_amsl_m"]
+    path.write_text(json.dumps(doc))
+
+
+def test_geojson_home_without_amsl_is_read_through_the_geoid(tmp_path, mission):
+    # an RFC 7946 home carries only its ellipsoidal height: converted back through the geoid
+    from cargo_prm.missions.heights import default_geoid
+
+    if default_geoid() is None:
+        pytest.skip("no EGM96 grid installed (Debian proj-data); make setup installs it")
+    write_mission(tmp_path / "m.geojson", mission)
+    _without_home_amsl(tmp_path / "m.geojson")
+    back = read_mission(tmp_path / "m.geojson")
+    assert back.home.alt_amsl == pytest.approx(mission.home.alt_amsl, abs=1e-6)
+
+
+def test_geojson_home_without_amsl_and_without_a_geoid_is_one_line(tmp_path, mission,
+                                                                   monkeypatch):
+    from cargo_prm.missions import heights
+
+    write_mission(tmp_path / "m.geojson", mission)
+    _without_home_amsl(tmp_path / "m.geojson")
+    doc = json.loads((tmp_path / "m.geojson").read_text())
+    doc["heights"]["coordinates"] = "ellipsoidal"
+    (tmp_path / "m.geojson").write_text(json.dumps(doc))
+    monkeypatch.setattr(heights, "default_geoid", lambda: None)
+    with pytest.raises(InputError, match="no EGM96 geoid grid is installed") as info:
+        read_mission(tmp_path / "m.geojson")
+    assert str(info.value).startswith(str(tmp_path / "m.geojson"))
+
+
+def test_a_bad_geojson_fence_error_names_the_file(tmp_path, mission):
+    from dataclasses import replace
+
+    from cargo_prm.missions import Geofence
+
+    square = ((47.37, 8.53), (47.37, 8.55), (47.38, 8.55), (47.38, 8.53))
+    write_mission(tmp_path / "m.geojson", replace(mission, fence=Geofence((square,), 10, 60)))
+    doc = json.loads((tmp_path / "m.geojson").read_text())
+    fence = next(f for f in doc["features"] if f["properties"]["role"] == "geofence")
+    fence["geometry"]["coordinates"][0] = fence["geometry"]["coordinates"][0][:2] + [
+        fence["geometry"]["coordinates"][0][0]]
+    (tmp_path / "m.geojson").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="three vertices") as info:
+        read_mission(tmp_path / "m.geojson")
+    assert str(info.value).startswith(str(tmp_path / "m.geojson"))
