@@ -86,8 +86,9 @@ class Geofence:
     Attributes:
         polygons: inclusion polygons, each a tuple of (lat, lon) vertices in degrees (WGS84),
             not closed (the last vertex is not the first repeated).
-        min_alt, max_alt: allowed altitude above home, metres (the band of the route), or
-            None when the fence carries no band.
+        min_alt, max_alt: allowed altitude above home, metres (the cruise band of the route:
+            take-off and landing legs lie below ``min_alt`` by design), or None when the fence
+            carries no band.
     """
 
     polygons: tuple[tuple[tuple[float, float], ...], ...]

@@ -10,7 +10,10 @@ type ``SimpleItem`` with ``command``, ``frame`` (3 = global, altitude relative t
 ``{"version": 1, "inclusion": true, "polygon": [[lat, lon], ...]}`` and ``circles``. A QGC plan
 has no field for an altitude band (QGroundControl leaves it to vehicle parameters such as
 ArduPilot's FENCE_ALT_MAX); the mission's band travels in an extra key,
-``cargo_prm_altitude_band_m`` ``[min, max]`` above home, which QGroundControl ignores.
+``cargo_prm_altitude_band_m`` ``[min, max]`` above home, which QGroundControl ignores. The band
+is the route's cruise band: the take-off climb from 0 m and the final descent lie below its
+floor by design (an ArduPilot floor, FENCE_ALT_MIN, is meant to be disabled for landing:
+FENCE_AUTOENABLE = 2, or MAV_CMD_DO_FENCE_ENABLE param1 = 2).
 """
 
 from __future__ import annotations
