@@ -199,7 +199,8 @@ def _orient_groups(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
     group (the rim of a ground sheet) peeled off until none is. The closed sets of patches
     (every edge used an even number of times: the null space mod 2 of the patch x edge
     incidence) are taken smallest first (fewest faces), skipping sets of coincident triangles,
-    which bound nothing, each one a shell oriented by ray parity (:func:`_parity_orient`).
+    which bound nothing (found by hash), each one a shell oriented by ray parity
+    (:func:`_parity_orient`).
     Where more than ``MAX_CYCLES`` independent closed sets make the search too large, the
     group is oriented as a whole by its signed volume (right unless it mixes inside-out and
     well-formed solids). Patches in no closed set are left out. Returns the faces to keep.
@@ -243,25 +244,37 @@ def _orient_groups(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
             vol = _six_volume(vertices, f, np.zeros(len(f), dtype=np.int64), 1)[0]
             keep.append(f if vol >= 0 else f[:, ::-1])
             continue
-        d = len(basis)
-        combo = (np.arange(1, 2 ** d)[:, None] >> np.arange(d)) & 1
-        sets = (combo @ basis.astype(np.int64)) % 2  # every closed set, as patch bits
+        # every closed set (all 2^d - 1 sums of the basis), as patch bits, by doubling
+        sets = np.zeros((1, len(members)), dtype=bool)
+        for row in basis.astype(bool):
+            sets = np.concatenate([sets, sets ^ row])
+        sets = sets[1:]
         # skipped without a ray test: sets of walls only (nothing for a vertical ray to cross)
-        # and sets made only of coincident triangles (same three vertices): they bound nothing
+        # and sets made only of coincident triangles (same three vertices), which bound
+        # nothing: found by a 64-bit hash of each triangle, XORed over the set (pairs cancel;
+        # a set that does bound a volume is taken for one with probability 2**-64)
         f_index = pt.face_index(members)
         _, t_index = np.unique(pt.triple[f_index], return_inverse=True)
-        face_patch = np.repeat(np.arange(len(members)), pt.size[members])
-        patch_triple = np.zeros((len(members), int(t_index.max()) + 1), dtype=np.int64)
-        np.add.at(patch_triple, (face_patch, t_index.ravel()), 1)
-        flat = sets @ pt.flat[members] > 0
-        n_faces = sets @ pt.size[members]
-        taken = np.zeros(len(members), dtype=np.int64)
-        todo = np.flatnonzero(flat)[np.argsort(n_faces[flat], kind="stable")]
+        salt = np.random.default_rng(0).integers(1, 2**63, size=int(t_index.max()) + 1,
+                                                 dtype=np.int64)
+        patch_hash = np.zeros(len(members), dtype=np.int64)
+        np.bitwise_xor.at(patch_hash, np.repeat(np.arange(len(members)), pt.size[members]),
+                          salt[t_index.ravel()])
+        set_hash = np.zeros(len(sets), dtype=np.int64)
+        n_faces = np.zeros(len(sets), dtype=np.int64)
+        flat = np.zeros(len(sets), dtype=bool)
+        for a in range(0, len(sets), 4096):  # bounded temporaries for large searches
+            chunk = sets[a:a + 4096]
+            n_faces[a:a + 4096] = chunk @ pt.size[members]
+            flat[a:a + 4096] = chunk @ pt.flat[members] > 0
+            set_hash[a:a + 4096] = np.bitwise_xor.reduce(
+                np.where(chunk, patch_hash, 0), axis=1)
+        candidate = flat & (set_hash != 0)
+        taken = np.zeros(len(members), dtype=bool)
+        todo = np.flatnonzero(candidate)[np.argsort(n_faces[candidate], kind="stable")]
         while len(todo):  # smallest first, each disjoint from the shells already taken
-            chosen = sets[todo[0]].astype(bool)
+            chosen = sets[todo[0]]
             todo = todo[1:]
-            if not np.any(patch_triple[chosen].sum(axis=0) % 2):
-                continue
             kept, bounded = _parity_orient(pt, members[chosen])
             if bounded:
                 keep += kept
