@@ -1,92 +1,245 @@
-"""Fly a mission over a MAVLink link: upload, verify, arm, take off, start, monitor; write the
-telemetry log and a picture of the flown path against the planned one."""
+"""Fly a mission over a MAVLink link: ask for telemetry, upload and verify, wait for the vehicle
+to be ready, arm, take off, start, follow it to completion; stream the telemetry log as it flies
+and draw the flown path against the planned one.
+
+The telemetry CSV is written row by row as the reports arrive (each row flushed), so an
+interrupted or failed flight keeps what was flown; it is the one output not written atomically.
+"""
 
 from __future__ import annotations
 
 import csv
-import io
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from cargo_prm.atomic import write_text_atomic
+from cargo_prm.errors import CargoPrmError, InputError
 from cargo_prm.missions import ItemKind, Mission
-from cargo_prm.missions.mavlink import mission_to_items
+from cargo_prm.missions.mavlink import MAX_ITEMS, mission_to_items
+from cargo_prm.outputs import check_writable
+
+LOG_FIELDS = ["time_boot_ms", "lat", "lon", "alt_rel", "swing_deg"]
+ON_INTERRUPT = ("leave", "rtl", "land")
+
+
+class Interrupted(CargoPrmError):
+    """Ctrl-C during a flight: the message says what the vehicle is doing now."""
+
+    exit_code = 130
+
+
+@dataclass
+class FlightOptions:
+    """How to fly. ``timeout``: wall seconds for the flight after the start; ``on_interrupt``:
+    what to command on Ctrl-C ("leave": nothing, "rtl": return to launch, "land": land here)."""
+
+    timeout: float = 600.0
+    progress: bool = True
+    on_interrupt: str = "leave"
+    signing_key: bytes | None = None
+    setup_signing: bool = False  # send the key to the vehicle first (SETUP_SIGNING)
+
+
+def check_mission(mission: Mission, home_item: bool = True) -> list[dict]:
+    """The mission's MAVLink items; refuses one that MAVLink cannot carry."""
+    count = len(mission.items) + (1 if home_item else 0)
+    if count > MAX_ITEMS:
+        raise InputError(f"the mission has {len(mission.items)} items; a MAVLink mission holds "
+                         f"at most {MAX_ITEMS} (MISSION_COUNT is 16-bit); split it or thin its "
+                         "waypoints")
+    return mission_to_items(mission, home_item=home_item)
+
+
+class TelemetryLog:
+    """The CSV log, one flushed row per position report."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.rows: list[dict] = []
+        self._file = None
+        if path is not None:
+            self._file = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+            self._writer = csv.DictWriter(self._file, fieldnames=LOG_FIELDS)
+            self._writer.writeheader()
+            self._file.flush()
+
+    def add(self, row: dict) -> None:
+        if row["lat"] == 0.0 and row["lon"] == 0.0:
+            return  # no position fix yet
+        self.rows.append(row)
+        if self._file is not None:
+            self._writer.writerow({k: row[k] for k in LOG_FIELDS})
+            self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
 
 
 def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
                 plot_path: Path | None = None, timeout: float = 600.0,
-                progress: bool = True) -> dict:
-    from cargo_prm.link import Link
+                progress: bool = True, options: FlightOptions | None = None) -> dict:
+    """Fly ``mission`` on the vehicle at ``url``; returns a summary (wall and vehicle times in
+    seconds, distance in metres, swing in degrees). Output paths are checked before the link
+    is opened."""
+    from cargo_prm.link import COPTER_MODES, Link
 
-    link = Link(url)
+    opts = options or FlightOptions(timeout=timeout, progress=progress)
+    check_mission(mission)  # the larger form (with home item): refuse before connecting
+    if log_path is not None:
+        if Path(log_path).suffix.lower() != ".csv":
+            raise InputError(f"telemetry log {log_path} must end in .csv")
+        check_writable(log_path, "telemetry log")
+    if plot_path is not None:
+        from cargo_prm.plotting import check_png_target
+
+        check_writable(check_png_target(plot_path), "plot")
+    link = Link(url, signing_key=opts.signing_key)
+    log = TelemetryLog(None)
+    summary: dict = {}
     try:
         link.wait_heartbeat()
-        ardupilot = link.autopilot == link.mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-        items = mission_to_items(mission, home_item=ardupilot)
+        if opts.setup_signing and opts.signing_key is not None:
+            send_signing_key(link, opts.signing_key)
+        summary["streams"] = link.request_streams()
+        ardupilot = link.ardupilot
+        items = check_mission(mission, home_item=ardupilot)
         t0 = time.monotonic()
         link.upload_mission(items)
         upload_s = time.monotonic() - t0
         takeoff = next((it.alt for it in mission.items if it.kind is ItemKind.TAKEOFF), 10.0)
-        if ardupilot:
-            link.set_mode(4)  # GUIDED: take off, then AUTO
-        link.arm()
-        if ardupilot:
-            link.takeoff(takeoff)
+        link.wait_ready()
+        log = TelemetryLog(log_path)  # from the arming on: what was flown
+        link.position_sink = log.add
+        t_arm = time.monotonic()
+        refusals = link.arm_and_takeoff(takeoff)
         link.start_mission()
-        enu_plan = mission.to_enu()
-        home = mission.home
-
-        shown = [0.0]
-
-        def show(state, row):
-            if not progress or time.monotonic() - shown[0] < 0.5:
-                return
-            shown[0] = time.monotonic()
-            import pymap3d
-
-            e, n, u = pymap3d.geodetic2enu(row["lat"], row["lon"], home.alt_amsl + row["alt_rel"],
-                                           home.lat, home.lon, home.alt_amsl)
-            cur = max(int(state.get("current", 1)) - (1 if ardupilot else 0), 0)
-            nxt = enu_plan[min(cur, len(enu_plan) - 1)]
-            dist = float(np.linalg.norm(nxt - np.array([e, n, u])))
-            done = len(state["reached"])
-            bar = "#" * int(20 * done / max(len(mission.items), 1))
-            sys.stderr.write(f"\r[{bar:<20}] item {cur + 1}/{len(mission.items)}  next "
-                             f"{dist:7.1f} m  swing {state.get('swing', 0.0):4.1f} deg  ")
-            sys.stderr.flush()
-
+        arm_s = time.monotonic() - t_arm
+        show = _progress_line(mission, ardupilot) if opts.progress else None
         t1 = time.monotonic()
-        state = link.monitor(timeout, on_update=show, last_seq=len(items) - 1)
-        if progress:
-            sys.stderr.write("\n")
+        v1 = link.vehicle_time()
+        try:
+            state = link.monitor(opts.timeout, on_update=show, last_seq=len(items) - 1)
+        except KeyboardInterrupt:
+            raise Interrupted(_interrupt(link, opts.on_interrupt, COPTER_MODES)) from None
+        finally:
+            if opts.progress:
+                sys.stderr.write("\n")
         flight_s = time.monotonic() - t1
+        flight_vehicle_s = link.vehicle_time() - v1
     finally:
+        log.close()
         link.conn.close()
-    log = state["log"]
-    flown = _enu_track(log, home)
-    summary = {
+    flown = _enu_track(log.rows, mission.home)
+    summary.update({
         "upload_s": upload_s,
+        "arm_takeoff_s": arm_s,
+        "arm_refusals": refusals,
         "flight_wall_s": flight_s,
+        "flight_vehicle_s": flight_vehicle_s,
         "items": len(mission.items),
         "reached": len(state["reached"]),
+        "completion": state["completion"],
         "distance_m": float(np.linalg.norm(np.diff(flown, axis=0), axis=1).sum())
         if len(flown) > 1 else 0.0,
-        "sim_time_s": (log[-1]["time_boot_ms"] - log[0]["time_boot_ms"]) / 1000 if log else 0.0,
         "max_swing_deg": float(state["swing_max"]),
         "failsafe": state.get("failsafe"),
-    }
-    if log_path is not None:
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=list(log[0]) if log else ["time_boot_ms"])
-        writer.writeheader()
-        writer.writerows(log)
-        write_text_atomic(log_path, buffer.getvalue())
+    })
     if plot_path is not None:
-        plot_flight(plot_path, mission, flown, log)
+        plot_flight(plot_path, mission, flown, log.rows)
     return summary
+
+
+SUMMARY_ROWS = [  # key, label, format
+    ("items", "mission items", "{}"),
+    ("reached", "items reached (reports)", "{}"),
+    ("completion", "completion", "{}"),
+    ("upload_s", "upload + verify", "{:.2f} s"),
+    ("arm_takeoff_s", "ready, arm, take-off", "{:.1f} s"),
+    ("arm_refusals", "arming refusals", "{}"),
+    ("flight_wall_s", "flight (wall clock)", "{:.1f} s"),
+    ("flight_vehicle_s", "flight (vehicle clock)", "{:.1f} s"),
+    ("distance_m", "distance flown", "{:.1f} m"),
+    ("max_swing_deg", "largest load swing", "{:.2f} deg"),
+    ("swing_violations", "swing bound violations", "{}"),
+    ("failsafe", "failsafe", "{}"),
+    ("streams", "telemetry requested by", "{}"),
+]
+
+
+def format_summary(summary: dict) -> str:
+    """The flight summary as an aligned two-column table."""
+    lines = []
+    width = max(len(label) for _, label, _ in SUMMARY_ROWS)
+    for key, label, fmt in SUMMARY_ROWS:
+        if key not in summary:
+            continue
+        value = summary[key]
+        text = "none" if value is None else fmt.format(value)
+        lines.append(f"{label:<{width}}  {text}")
+    return "\n".join(lines)
+
+
+def send_signing_key(link, key: bytes) -> None:
+    """Give the vehicle our signing key (SETUP_SIGNING, sent on this link; it has no ACK)."""
+    from cargo_prm.link import _signing_now
+
+    for _ in range(3):
+        link.mav.setup_signing_send(link.target_system, link.target_component, key,
+                                    _signing_now())
+        link.recv((), 0.1)
+
+
+def _interrupt(link, action: str, modes: dict) -> str:
+    """Do what ``--on-interrupt`` asks and say what the vehicle does now."""
+    m = link.mavutil.mavlink
+    try:
+        if action == "rtl":
+            if link.ardupilot:
+                link.set_mode(modes["RTL"])
+            else:
+                link.command(m.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            return "interrupted: sent RTL; the vehicle returns to launch and lands there"
+        if action == "land":
+            if link.ardupilot:
+                link.set_mode(modes["LAND"])
+            else:
+                link.command(m.MAV_CMD_NAV_LAND)
+            return "interrupted: sent LAND; the vehicle lands where it is"
+    except (CargoPrmError, OSError) as exc:
+        return (f"interrupted, and the {action.upper()} command failed ({exc}); the vehicle is "
+                "still flying in AUTO: take over with another ground station")
+    return ("interrupted: the vehicle is still flying in AUTO and will finish the mission on "
+            "its own; without our heartbeats its GCS failsafe acts if enabled (ours: RTL; "
+            "ArduPilot: FS_GCS_ENABLE). Use --on-interrupt rtl or land to bring it back")
+
+
+def _progress_line(mission: Mission, ardupilot: bool):
+    enu_plan = mission.to_enu()
+    home = mission.home
+    shown = [0.0]
+
+    def show(state, row):
+        if time.monotonic() - shown[0] < 0.5:
+            return
+        shown[0] = time.monotonic()
+        import pymap3d
+
+        e, n, u = pymap3d.geodetic2enu(row["lat"], row["lon"], home.alt_amsl + row["alt_rel"],
+                                       home.lat, home.lon, home.alt_amsl)
+        cur = max(int(state.get("current", 1)) - (1 if ardupilot else 0), 0)
+        nxt = enu_plan[min(cur, len(enu_plan) - 1)]
+        dist = float(np.linalg.norm(nxt - np.array([e, n, u])))
+        done = min(cur, len(mission.items))
+        bar = "#" * int(20 * done / max(len(mission.items), 1))
+        sys.stderr.write(f"\r[{bar:<20}] item {min(cur + 1, len(mission.items))}/"
+                         f"{len(mission.items)}  next {dist:7.1f} m  alt {row['alt_rel']:6.1f} m  "
+                         f"swing {state.get('swing', 0.0):4.1f} deg  ")
+        sys.stderr.flush()
+
+    return show
 
 
 def _enu_track(log: list[dict], home) -> np.ndarray:

@@ -1,39 +1,79 @@
-"""A MAVLink ground-station client (pymavlink): connect by URL, upload (and verify by
-downloading back) and download missions, arm, take off, start the mission and monitor it.
+"""A MAVLink ground-station client (pymavlink): connect by URL, ask for telemetry, upload (and
+verify by downloading back) and download missions, arm, take off, start the mission and follow
+it to completion. The same code flies our simulated autopilot and ArduPilot (or PX4) SITL.
 
-Timeouts and retries follow the MAVLink mission protocol guide: 1.5 s default, plus 0.25 s per
-item for list operations, 5 retries. Both autopilot flows are handled: ArduPilot requests items
-with MISSION_REQUEST or MISSION_REQUEST_INT (both answered with MISSION_ITEM_INT), keeps home
-as mission item 0, refuses to arm until its position estimate is ready (retried) and takes off
-in GUIDED before AUTO; PX4 starts a mission with DO_SET_MODE (AUTO.MISSION) or MISSION_START.
+What a ground station must do with a real autopilot, and does here:
+
+* Waits are measured on the **vehicle's clock** (``time_boot_ms`` of its telemetry), so they
+  hold at any simulation speed-up; a vehicle that falls silent for ``silence_timeout`` wall
+  seconds ends the wait with an error. A vehicle that reports no clock is timed by the wall.
+* Telemetry is asked for (ArduPilot Copter's default stream rates are zero): one
+  MAV_CMD_SET_MESSAGE_INTERVAL per message, REQUEST_DATA_STREAM where that is refused.
+* A vehicle that is not yet ready for a mission (ArduPilot at boot answers MISSION_COUNT with
+  MAV_MISSION_NO_SPACE, "Only 0 items are supported") or refuses it for now
+  (MAV_MISSION_DENIED) is asked again with back-off, within ``ready_window`` vehicle seconds.
+* Verification after upload follows the autopilot's storage (:func:`items_match`).
+* Arming is retried with back-off (1, 2, 4 ... up to ``backoff_max`` vehicle seconds) within
+  ``arm_window`` vehicle seconds, reporting the vehicle's last "PreArm:"/"Arm:" text; the
+  take-off follows at once (ArduPilot disarms about 10 s after arming on the ground).
+* Completion is the last item reached, the vehicle's MISSION_STATE_COMPLETE, or a landing
+  after the last item has started (ArduPilot lands, disarms and resets its mission to item 1
+  without a MISSION_ITEM_REACHED for a final LAND).
+
+Mission-protocol time-outs and retries follow the MAVLink mission protocol guide: 1.5 s
+default, plus 0.25 s per item for list operations, 5 retries. A link opened with a signing key
+signs everything it sends (MAVLink 2 message signing) and accepts only signed messages.
 """
 
 from __future__ import annotations
 
+import collections
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 os.environ.setdefault("MAVLINK20", "1")
 
 from cargo_prm.errors import CargoPrmError, InputError  # noqa: E402
+from cargo_prm.missions.mavlink import MAX_ITEMS, items_match  # noqa: E402
 
 URL_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/",
                 "COM")
+COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+
+# Telemetry the client needs, in Hz of the vehicle's clock (message id: rate).
+STREAMS = {
+    33: 5.0,    # GLOBAL_POSITION_INT: track, progress, vehicle clock
+    42: 2.0,    # MISSION_CURRENT: item in progress
+    245: 2.0,   # EXTENDED_SYS_STATE: landed state
+    1: 1.0,     # SYS_STATUS: pre-arm check bit
+    2: 1.0,     # SYSTEM_TIME: vehicle clock when it does not move
+}
+OPTIONAL_STREAMS = {251: 5.0}  # NAMED_VALUE_FLOAT (our SITL's load swing); others lack it
+PREARM_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 
 
 class LinkError(CargoPrmError):
-    """The vehicle did not answer as the protocol requires (time-out, refusal)."""
+    """The vehicle did not answer as the protocol requires (time-out, refusal, silence)."""
 
     exit_code = 1
 
 
 @dataclass
 class LinkConfig:
-    timeout: float = 1.5
-    per_item: float = 0.25
+    """Time-outs and windows. Wall-clock seconds unless named "vehicle seconds"."""
+
+    timeout: float = 1.5  # one protocol answer
+    per_item: float = 0.25  # added per item for list operations
     retries: int = 5
-    heartbeat_timeout: float = 10.0
+    heartbeat_timeout: float = 10.0  # first heartbeat (and TCP connection attempts)
+    silence_timeout: float = 10.0  # no message at all from the vehicle: the link is lost
+    ready_window: float = 120.0  # vehicle seconds for the mission store / pre-arm to get ready
+    arm_window: float = 120.0  # vehicle seconds of arming attempts
+    takeoff_window: float = 8.0  # vehicle seconds to leave the ground after arming (< 10 s)
+    backoff_min: float = 1.0  # vehicle seconds
+    backoff_max: float = 8.0  # vehicle seconds
+    streams: dict = field(default_factory=lambda: dict(STREAMS))
 
 
 def check_url(url: str) -> str:
@@ -43,35 +83,99 @@ def check_url(url: str) -> str:
     return url
 
 
-class Link:
-    """A connection to one vehicle."""
+def read_signing_key(path) -> bytes:
+    """A MAVLink 2 signing key from a file: 64 hex digits (32 bytes) or 32 raw bytes."""
+    from pathlib import Path
 
-    def __init__(self, url: str, config: LinkConfig | None = None) -> None:
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read signing key {path}: {exc.strerror or exc}") from None
+    text = data.strip()
+    try:
+        if len(text) == 64:
+            return bytes.fromhex(text.decode("ascii"))
+    except (UnicodeDecodeError, ValueError):
+        pass
+    if len(data) == 32:
+        return data
+    raise InputError(f"signing key {path} must hold 64 hex digits (32 bytes) or 32 raw bytes; "
+                     "make one with: python -c \"import secrets; print(secrets.token_hex(32))\"")
+
+
+class Link:
+    """A connection to one vehicle (system id learnt from its first heartbeat)."""
+
+    def __init__(self, url: str, config: LinkConfig | None = None,
+                 signing_key: bytes | None = None) -> None:
         from pymavlink import mavutil
 
         self.config = config or LinkConfig()
         self.mavutil = mavutil
-        try:
-            self.conn = mavutil.mavlink_connection(check_url(url), source_system=255,
-                                                   source_component=190)
-        except OSError as exc:
-            raise LinkError(f"cannot open link {url}: {exc.strerror or exc}") from None
+        self.url = check_url(url)
+        self.conn = self._open(url)
         self.mav = self.conn.mav
+        if signing_key is not None:
+            self.conn.setup_signing(signing_key, sign_outgoing=True,
+                                    initial_timestamp=_signing_now())
         self.target_system = 1
         self.target_component = 1
         self.autopilot = None
         self._last_hb = 0.0
+        self.texts: collections.deque[str] = collections.deque(maxlen=50)
+        self.vehicle_ms: int | None = None  # the vehicle's clock, last report (ms since boot)
+        self._last_ms: int | None = None
+        self._clock_wall = 0.0  # wall time of that report
+        self._clock_stale = True
+        self._vclock, self._vclock_wall = 0.0, time.monotonic()
+        self._heard = time.monotonic()
+        self.armed = False
+        self.mode: int | None = None
+        self.swing = 0.0
+        self.swing_max = 0.0
+        self.landed_state: int | None = None
+        self.sensors: tuple[int, int] | None = None  # SYS_STATUS (present, health)
+        self.position_sink = None  # called with a row dict for each GLOBAL_POSITION_INT
+        self.uploaded_count: int | None = None  # items of the last mission uploaded
+        self.last_position: dict | None = None
+
+    def _open(self, url: str):
+        """Open the link; TCP is retried quietly until ``heartbeat_timeout`` (pymavlink's own
+        retries print "Connection refused sleeping" lines)."""
+        deadline = time.monotonic() + self.config.heartbeat_timeout
+        while True:
+            try:
+                return self.mavutil.mavlink_connection(url, source_system=255,
+                                                       source_component=190, retries=0)
+            except OSError as exc:
+                refused = isinstance(exc, ConnectionRefusedError)
+                if not refused or time.monotonic() > deadline:
+                    why = "connection refused" if refused else (exc.strerror or str(exc))
+                    raise LinkError(f"cannot open link {url}: {why} (tried for "
+                                    f"{self.config.heartbeat_timeout:g} s); is the vehicle "
+                                    "running and the URL right?") from None
+                time.sleep(0.5)
 
     # ----------------------------------------------------------------- basics
     def wait_heartbeat(self) -> None:
-        msg = self.conn.wait_heartbeat(timeout=self.config.heartbeat_timeout)
-        if msg is None:
-            raise LinkError(f"no heartbeat from the vehicle within "
-                            f"{self.config.heartbeat_timeout:g} s; is it running and the URL "
-                            "right?")
-        self.target_system = msg.get_srcSystem()
-        self.target_component = msg.get_srcComponent()
-        self.autopilot = msg.autopilot
+        deadline = time.monotonic() + self.config.heartbeat_timeout
+        while time.monotonic() < deadline:
+            self.heartbeat()
+            msg = self._read(0.2)
+            if msg is not None and msg.get_type() == "HEARTBEAT" and \
+                    msg.type != self.mavutil.mavlink.MAV_TYPE_GCS:
+                self.target_system = msg.get_srcSystem()
+                self.target_component = msg.get_srcComponent()
+                self.autopilot = msg.autopilot
+                self._observe(msg)
+                return
+        raise LinkError(f"no heartbeat from the vehicle on {self.url} within "
+                        f"{self.config.heartbeat_timeout:g} s; is it running and the URL right?")
+
+    @property
+    def ardupilot(self) -> bool:
+        return self.autopilot == self.mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
     def heartbeat(self) -> None:
         """Send our GCS heartbeat (at most once a second)."""
@@ -79,18 +183,99 @@ class Link:
         if now - self._last_hb >= 1.0:
             self._last_hb = now
             m = self.mavutil.mavlink
-            self.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            try:
+                self.mav.heartbeat_send(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            except OSError as exc:
+                raise LinkError(f"the link {self.url} dropped: {exc.strerror or exc}") from None
+
+    def _read(self, timeout: float):
+        try:
+            return self.conn.recv_match(blocking=True, timeout=max(timeout, 0.001))
+        except (ConnectionError, OSError) as exc:
+            raise LinkError(f"the link {self.url} dropped: {exc.strerror or exc}") from None
 
     def recv(self, types, timeout: float):
-        """Next message of the given type(s) within ``timeout`` seconds, else None."""
+        """Next message of the given type(s) from the vehicle within ``timeout`` wall seconds,
+        else None. Every message read on the way updates the vehicle's state."""
+        types = {types} if isinstance(types, str) else set(types)
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while True:
+            now = time.monotonic()
+            if now >= deadline:
+                return None
             self.heartbeat()
-            msg = self.conn.recv_match(type=types, blocking=True,
-                                       timeout=min(0.1, max(deadline - time.monotonic(), 0.01)))
-            if msg is not None and msg.get_srcSystem() == self.target_system:
+            if now - self._heard > self.config.silence_timeout:
+                raise LinkError(f"the vehicle on {self.url} has been silent for "
+                                f"{self.config.silence_timeout:g} s; the link is lost")
+            msg = self._read(min(0.1, deadline - now))
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            if self.autopilot is not None and msg.get_srcSystem() != self.target_system:
+                continue  # another ground station or component on the same link
+            self._observe(msg)
+            if msg.get_type() in types:
                 return msg
+
+    def _observe(self, msg) -> None:
+        m = self.mavutil.mavlink
+        self._heard = time.monotonic()
+        kind = msg.get_type()
+        t = getattr(msg, "time_boot_ms", None)
+        if t is not None:
+            self._tick(int(t))
+        if kind == "HEARTBEAT" and msg.type != m.MAV_TYPE_GCS:
+            self.armed = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.mode = msg.custom_mode
+        elif kind == "STATUSTEXT":
+            self.texts.append(msg.text)
+        elif kind == "SYS_STATUS":
+            self.sensors = (msg.onboard_control_sensors_present,
+                            msg.onboard_control_sensors_health)
+        elif kind == "EXTENDED_SYS_STATE":
+            self.landed_state = msg.landed_state
+        elif kind == "NAMED_VALUE_FLOAT" and msg.name.rstrip("\x00") == "SWING":
+            self.swing = float(msg.value)
+            self.swing_max = max(self.swing_max, self.swing)
+        elif kind == "GLOBAL_POSITION_INT":
+            row = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
+                   "alt_rel": msg.relative_alt / 1000.0, "swing_deg": self.swing}
+            self.last_position = row
+            if self.position_sink is not None:
+                self.position_sink(row)
+
+    def _tick(self, ms: int) -> None:
+        """A report of the vehicle's clock (milliseconds since its boot)."""
+        now = time.monotonic()
+        if self._last_ms is not None and not self._clock_stale and ms >= self._last_ms:
+            self.vehicle_time()
+            self._vclock += (ms - self._last_ms) / 1000.0
+        elif self._clock_stale:
+            self.vehicle_time()  # the wall clock has been standing in until now
+        self._last_ms, self._clock_wall, self._clock_stale = ms, now, False
+        self.vehicle_ms = ms
+
+    def last_text(self, prefixes: tuple[str, ...] = ()) -> str | None:
+        for text in reversed(self.texts):
+            if not prefixes or text.startswith(prefixes):
+                return text
         return None
+
+    # ----------------------------------------------------------------- the vehicle's clock
+    def vehicle_time(self) -> float:
+        """Seconds on the vehicle's clock since the link opened: advanced by the vehicle's
+        ``time_boot_ms`` reports, and by the wall clock while it reports none (for 3 s)."""
+        now = time.monotonic()
+        if self._last_ms is None or now - self._clock_wall > 3.0:
+            self._clock_stale = True
+            self._vclock += now - self._vclock_wall
+        self._vclock_wall = now
+        return self._vclock
+
+    def wait_vehicle(self, seconds: float) -> None:
+        """Let ``seconds`` pass on the vehicle's clock, reading its messages meanwhile."""
+        end = self.vehicle_time() + seconds
+        while self.vehicle_time() < end:
+            self.recv((), 0.05)
 
     def command(self, command: int, *params: float, retries: int | None = None) -> int:
         """COMMAND_LONG with retries until a COMMAND_ACK; returns the MAV_RESULT."""
@@ -98,32 +283,104 @@ class Link:
         for attempt in range((retries if retries is not None else self.config.retries) + 1):
             self.mav.command_long_send(self.target_system, self.target_component, command,
                                        attempt, *p)
-            ack = self.recv("COMMAND_ACK", self.config.timeout)
-            if ack is not None and ack.command == command:
-                return ack.result
-        raise LinkError(f"command {command} got no acknowledgement")
+            deadline = time.monotonic() + self.config.timeout
+            while time.monotonic() < deadline:
+                ack = self.recv("COMMAND_ACK", deadline - time.monotonic())
+                if ack is not None and ack.command == command:
+                    if ack.result == self.mavutil.mavlink.MAV_RESULT_IN_PROGRESS:
+                        deadline = time.monotonic() + self.config.timeout
+                        continue
+                    return ack.result
+        raise LinkError(f"command {command} got no acknowledgement from the vehicle on "
+                        f"{self.url}")
+
+    # ----------------------------------------------------------------- telemetry
+    def request_streams(self, streams: dict | None = None) -> str:
+        """Ask for each message at its rate with SET_MESSAGE_INTERVAL; where the vehicle refuses
+        or ignores that, fall back to REQUEST_DATA_STREAM (all streams). Returns the method
+        that worked ("interval" or "data_stream")."""
+        m = self.mavutil.mavlink
+        refused = []
+        for msg_id, rate in (streams or self.config.streams).items():
+            try:
+                result = self.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate,
+                                      retries=2)
+            except LinkError:
+                result = None
+            if result != m.MAV_RESULT_ACCEPTED:
+                refused.append(msg_id)
+        for msg_id, rate in OPTIONAL_STREAMS.items():
+            try:
+                self.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate, retries=0)
+            except LinkError:
+                pass
+        if not refused:
+            return "interval"
+        rate = int(max((streams or self.config.streams).values()))
+        for _ in range(3):  # no acknowledgement exists for this one: send it a few times
+            self.mav.request_data_stream_send(self.target_system, self.target_component,
+                                              m.MAV_DATA_STREAM_ALL, rate, 1)
+        return "data_stream"
+
+    def wait_ready(self) -> None:
+        """Until the vehicle says its pre-arm checks pass (SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK,
+        where it reports that bit), within ``ready_window`` vehicle seconds."""
+        end = self.vehicle_time() + self.config.ready_window
+        while self.vehicle_time() < end:
+            if self.sensors is not None:
+                present, health = self.sensors
+                if not present & PREARM_BIT or health & PREARM_BIT:
+                    return
+            self.recv("SYS_STATUS", 0.5)
+        said = self.last_text(("PreArm", "Arm"))
+        raise LinkError(f"the vehicle was not ready to arm within {self.config.ready_window:g} s "
+                        f"of its clock" + (f" ({said})" if said else ""))
 
     # ----------------------------------------------------------------- missions
     def upload_mission(self, items: list[dict], mission_type: int = 0, verify: bool = True):
-        """Upload MISSION_ITEM_INT field dicts (seq in order); then download and compare."""
+        """Upload MISSION_ITEM_INT field dicts (seq in order); then download and compare.
+
+        NO_SPACE and DENIED (a vehicle not ready for missions yet) are retried with back-off
+        within ``ready_window`` vehicle seconds; other refusals are final."""
         m = self.mavutil.mavlink
         count = len(items)
+        if count > MAX_ITEMS:
+            raise InputError(f"the mission has {count} items; MAVLink missions hold at most "
+                             f"{MAX_ITEMS}")
         timeout = self.config.timeout + self.config.per_item
-        for _ in range(self.config.retries + 1):
+        end = self.vehicle_time() + self.config.ready_window
+        backoff, silent = self.config.backoff_min, 0
+        while True:
             self.mav.mission_count_send(self.target_system, self.target_component, count,
                                         mission_type)
             result = self._serve_items(items, mission_type, timeout)
             if result == m.MAV_MISSION_ACCEPTED:
                 break
-            if result is not None and result != m.MAV_MISSION_OPERATION_CANCELLED:
-                raise LinkError(f"the vehicle refused the mission (MAV_MISSION_RESULT {result})")
-        else:
-            raise LinkError("mission upload did not complete")
+            if result in (m.MAV_MISSION_NO_SPACE, m.MAV_MISSION_DENIED):
+                if self.vehicle_time() + backoff > end:
+                    said = self.last_text()
+                    raise LinkError(f"the vehicle refused the mission of {count} items for "
+                                    f"{self.config.ready_window:g} s of its clock "
+                                    f"(MAV_MISSION_RESULT {result}"
+                                    + (f", {said!r})" if said else ")"))
+                self.wait_vehicle(backoff)
+                backoff = min(2 * backoff, self.config.backoff_max)
+                continue
+            if result is None or result == m.MAV_MISSION_OPERATION_CANCELLED:
+                silent += 1
+                if silent > self.config.retries:
+                    raise LinkError("mission upload did not complete")
+                continue
+            raise LinkError(f"the vehicle refused the mission (MAV_MISSION_RESULT {result})")
+        if mission_type == 0:
+            self.uploaded_count = count
         if verify:
             back = self.download_mission(mission_type)
-            if len(back) != count or any(_differs(a, b) for a, b in zip(items, back,
-                                                                          strict=True)):
-                raise LinkError("the mission read back from the vehicle differs from the upload")
+            home_item = self.ardupilot and mission_type == 0
+            problem = items_match(items, back, home_item=home_item)
+            if problem:
+                raise LinkError(f"the mission read back from the vehicle differs from the "
+                                f"upload: {problem}")
 
     def _serve_items(self, items, mission_type, timeout):
         """Answer item requests until the vehicle's MISSION_ACK. When the vehicle falls silent
@@ -138,10 +395,10 @@ class Link:
                 silent += 1
                 self._send_item(items, last_sent, mission_type)
                 continue
-            if msg.get_type() == "MISSION_ACK":
-                if getattr(msg, "mission_type", 0) == mission_type:
-                    return msg.type
+            if getattr(msg, "mission_type", 0) != mission_type:
                 continue
+            if msg.get_type() == "MISSION_ACK":
+                return msg.type
             if not 0 <= msg.seq < len(items):
                 continue
             self._send_item(items, msg.seq, mission_type)
@@ -185,37 +442,88 @@ class Link:
         return items
 
     # ----------------------------------------------------------------- flight
-    def set_mode(self, custom_mode: int) -> None:
+    def set_mode(self, custom_mode: int, window: float = 0.0) -> None:
+        """DO_SET_MODE (custom mode number); refusals retried with back-off for ``window``
+        vehicle seconds (a mode may need the position estimate first)."""
         m = self.mavutil.mavlink
-        result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                              custom_mode)
-        if result != m.MAV_RESULT_ACCEPTED:
-            raise LinkError(f"the vehicle refused mode {custom_mode} (MAV_RESULT {result})")
+        end = self.vehicle_time() + window
+        backoff = self.config.backoff_min
+        while True:
+            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                  custom_mode)
+            if result == m.MAV_RESULT_ACCEPTED:
+                return
+            if self.vehicle_time() + backoff > end:
+                said = self.last_text()
+                raise LinkError(f"the vehicle refused mode {custom_mode} (MAV_RESULT {result}"
+                                + (f", {said!r})" if said else ")"))
+            self.wait_vehicle(backoff)
+            backoff = min(2 * backoff, self.config.backoff_max)
 
-    def arm(self, wait: float = 30.0) -> None:
-        """Arm, retrying while the autopilot's pre-arm checks (position estimate) fail."""
+    def arm(self, window: float | None = None) -> int:
+        """Arm, retrying refusals (pre-arm checks) with back-off within ``window`` vehicle
+        seconds (default ``arm_window``). Returns the number of refusals."""
         m = self.mavutil.mavlink
-        deadline = time.monotonic() + wait
+        window = self.config.arm_window if window is None else window
+        end = self.vehicle_time() + window
+        backoff, refusals = self.config.backoff_min, 0
         while True:
             result = self.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             if result == m.MAV_RESULT_ACCEPTED:
-                return
-            if time.monotonic() > deadline:
-                raise LinkError(f"the vehicle refused to arm (MAV_RESULT {result})")
-            self.recv("STATUSTEXT", 0.5)
+                self.armed = True
+                return refusals
+            refusals += 1
+            if self.vehicle_time() + backoff > end:
+                said = self.last_text(("PreArm", "Arm"))
+                raise LinkError(f"the vehicle refused to arm {refusals} times in {window:g} s "
+                                f"of its clock (MAV_RESULT {result}"
+                                + (f", last: {said!r})" if said else ")"))
+            self.wait_vehicle(backoff)
+            backoff = min(2 * backoff, self.config.backoff_max)
 
     def takeoff(self, altitude: float) -> None:
+        """MAV_CMD_NAV_TAKEOFF to ``altitude`` metres above home (GUIDED, armed)."""
         m = self.mavutil.mavlink
         result = self.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
         if result != m.MAV_RESULT_ACCEPTED:
-            raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result})")
+            said = self.last_text()
+            raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result}"
+                            + (f", {said!r})" if said else ")"))
+
+    def wait_airborne(self, climb: float = 1.0, window: float | None = None) -> bool:
+        """Until the vehicle is ``climb`` metres above home (True) or has disarmed / the
+        ``window`` (vehicle seconds, default ``takeoff_window``) is over (False)."""
+        end = self.vehicle_time() + (self.config.takeoff_window if window is None else window)
+        while self.vehicle_time() < end:
+            pos = self.last_position
+            if pos is not None and pos["alt_rel"] >= climb:
+                return True
+            if not self.armed:
+                return False
+            self.recv(("GLOBAL_POSITION_INT", "HEARTBEAT"), 0.2)
+        return False
+
+    def arm_and_takeoff(self, altitude: float, attempts: int = 3) -> int:
+        """GUIDED, arm (with back-off), take off at once and see the vehicle climb before its
+        auto-disarm; a vehicle that disarmed on the ground is armed again (``attempts``).
+        Returns the number of arming refusals."""
+        refusals = 0
+        for _ in range(attempts):
+            if self.ardupilot:
+                self.set_mode(COPTER_MODES["GUIDED"], window=self.config.arm_window)
+            refusals += self.arm()
+            self.takeoff(altitude)
+            if self.wait_airborne(min(1.0, altitude / 2)):
+                return refusals
+        raise LinkError(f"the vehicle did not leave the ground after {attempts} take-offs"
+                        + (f" ({self.last_text()!r})" if self.last_text() else ""))
 
     def start_mission(self) -> None:
         """ArduPilot: mode AUTO. Others (PX4 and PX4-like): DO_SET_MODE with main mode AUTO (4),
         sub mode MISSION (4), falling back to MAV_CMD_MISSION_START."""
         m = self.mavutil.mavlink
-        if self.autopilot == m.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            self.set_mode(3)  # Copter AUTO
+        if self.ardupilot:
+            self.set_mode(COPTER_MODES["AUTO"])
             return
         try:
             result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4,
@@ -230,63 +538,74 @@ class Link:
     def monitor(self, timeout: float, on_update=None, last_seq: int | None = None) -> dict:
         """Follow the flight until the mission is complete and the vehicle has landed.
 
-        Complete: MISSION_CURRENT reports MISSION_STATE_COMPLETE, or MISSION_ITEM_REACHED has
-        come for ``last_seq``. Landed: EXTENDED_SYS_STATE says on the ground; a vehicle that
-        never sends EXTENDED_SYS_STATE is taken as done when complete (``landed`` is then None).
-        Returns a summary; ``on_update(state, row)`` is called for every position report."""
+        Complete: MISSION_ITEM_REACHED for ``last_seq``, MISSION_CURRENT in
+        MISSION_STATE_COMPLETE, or the vehicle on the ground (EXTENDED_SYS_STATE) or disarmed
+        after the last item started. A vehicle that never sends EXTENDED_SYS_STATE is taken as
+        done when complete (``landed`` is then None). ``timeout`` is in wall seconds. Returns a
+        summary; ``on_update(state, row)`` is called for every position report. ``last_seq``
+        defaults to the last item of the mission uploaded on this link."""
         m = self.mavutil.mavlink
+        if last_seq is None and self.uploaded_count:
+            last_seq = self.uploaded_count - 1
         deadline = time.monotonic() + timeout
         state = {"reached": [], "swing_max": 0.0, "landed": False, "complete": False,
-                 "log": [], "texts": []}
+                 "log": [], "texts": [], "completion": None}
+        seen_texts = len(self.texts)
         while time.monotonic() < deadline:
             msg = self.recv(["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
-                             "EXTENDED_SYS_STATE", "NAMED_VALUE_FLOAT", "STATUSTEXT"], 1.0)
+                             "EXTENDED_SYS_STATE", "STATUSTEXT", "HEARTBEAT"], 1.0)
+            state["swing"], state["swing_max"] = self.swing, self.swing_max
             if msg is None:
                 continue
             kind = msg.get_type()
             if kind == "GLOBAL_POSITION_INT":
-                row = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7,
-                       "lon": msg.lon / 1e7, "alt_rel": msg.relative_alt / 1000.0,
-                       "swing_deg": state.get("swing", 0.0)}
+                row = dict(self.last_position)
                 state["log"].append(row)
+                if row["alt_rel"] > 1.0:
+                    state["airborne"] = True
                 if on_update:
                     on_update(state, row)
             elif kind == "MISSION_ITEM_REACHED":
                 if msg.seq not in state["reached"]:
                     state["reached"].append(msg.seq)
                 if last_seq is not None and msg.seq >= last_seq:
-                    state["complete"] = True
+                    state["complete"], state["completion"] = True, "last item reached"
             elif kind == "MISSION_CURRENT":
                 state["current"] = msg.seq
+                if last_seq is not None and msg.seq >= last_seq:
+                    state["last_started"] = True
                 if getattr(msg, "mission_state", 0) == m.MISSION_STATE_COMPLETE:
                     state["complete"] = True
+                    state["completion"] = state["completion"] or "the vehicle says complete"
             elif kind == "EXTENDED_SYS_STATE":
                 state["landed"] = msg.landed_state == m.MAV_LANDED_STATE_ON_GROUND
                 state["landed_known"] = True
                 if not state["landed"]:
                     state["airborne"] = True
-                elif state.get("failsafe") and state.get("airborne"):
-                    state["down_after_failsafe"] = True
-            elif kind == "NAMED_VALUE_FLOAT" and msg.name.rstrip("\x00") == "SWING":
-                state["swing"] = msg.value
-                state["swing_max"] = max(state["swing_max"], msg.value)
             elif kind == "STATUSTEXT":
-                state["texts"].append(msg.text)
+                state["texts"] = list(self.texts)[seen_texts:]
                 if "Failsafe" in msg.text:
                     state["failsafe"] = msg.text
                 if "Crash" in msg.text:
                     raise LinkError(f"the vehicle reports: {msg.text}")
-            if state["complete"] and (state["landed"] or not state.get("landed_known")):
+            down = state.get("airborne") and (state["landed"] or not self.armed)
+            if down and state.get("failsafe") and not state["complete"]:
+                raise LinkError(f"the vehicle abandoned the mission ({state['failsafe']}) and "
+                                "has landed; check the link to the ground station")
+            if down and state.get("last_started") and not state["complete"]:
+                state["complete"] = True
+                state["completion"] = ("landed after the last item started"
+                                       if state["landed"] else
+                                       "disarmed after the last item started")
+            if state["complete"] and (state["landed"] or not state.get("landed_known")
+                                      or not self.armed):
                 if not state.get("landed_known"):
                     state["landed"] = None
                 return state
-            if state.get("down_after_failsafe") and not state["complete"]:
-                raise LinkError(f"the vehicle abandoned the mission ({state['failsafe']}) and "
-                                "has landed; check the link to the ground station")
-        said = f" (last message from the vehicle: {state['texts'][-1]})" if state["texts"] else ""
+        said = f" (last message from the vehicle: {self.texts[-1]})" if self.texts else ""
         raise LinkError(f"the mission did not finish within {timeout:g} s{said}")
 
 
-def _differs(a: dict, b: dict) -> bool:
-    return (a["command"] != b["command"] or a["x"] != b["x"] or a["y"] != b["y"]
-            or abs(a["z"] - b["z"]) > 1e-3)
+def _signing_now() -> int:
+    """MAVLink 2 signing timestamp: 10 microsecond units since 2015-01-01 00:00:00 UTC."""
+    return int((time.time() - 1420070400) * 100_000)

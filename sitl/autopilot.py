@@ -1,15 +1,35 @@
 """The MAVLink side of the simulated autopilot: telemetry, commands, modes, missions and the
 GCS failsafe, speaking MAVLink 2 like ArduPilot Copter SITL.
 
-Conventions followed (ArduPilot Copter): HEARTBEAT autopilot MAV_AUTOPILOT_ARDUPILOTMEGA, type
-MAV_TYPE_QUADROTOR, base_mode with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode = Copter mode
-number; mission item 0 is home; arming is refused until the position estimate has settled
-(``ekf_settle_s`` after boot) and a home position and a mission or guided target exist; a
-take-off is commanded in GUIDED (MAV_CMD_NAV_TAKEOFF) before switching to AUTO, or
-MAV_CMD_MISSION_START starts the mission from the ground. MAV_CMD_DO_SET_MODE with base_mode
-CUSTOM_MODE_ENABLED selects Copter modes by number. Telemetry rates are in simulated time; the
-GCS failsafe measures the ground station's silence in wall-clock time (the link is real even
-when the simulation runs faster).
+Conventions followed (ArduPilot Copter 4.7, as measured on its SITL): HEARTBEAT autopilot
+MAV_AUTOPILOT_ARDUPILOTMEGA, type MAV_TYPE_QUADROTOR, base_mode with
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode = Copter mode number.
+
+* Boot: heartbeats at once; the mission store answers MISSION_COUNT with MAV_MISSION_NO_SPACE
+  ("Only 0 items are supported") for the first ``mission_ready_s`` simulated seconds; the
+  position estimate and home are ready after ``ekf_settle_s`` (before that positions report
+  latitude and longitude 0 and item 0 reads back as zeros).
+* Missions: item 0 is never stored as uploaded: reading it returns the vehicle's own home.
+  Altitudes are stored as whole centimetres (truncated), a waypoint's hold and a loiter's time
+  as whole seconds; a Copter waypoint's params 2-4 read back as 0.
+* Telemetry: only HEARTBEAT by default (``default_streams`` keeps the old default rates);
+  SET_MESSAGE_INTERVAL per message or REQUEST_DATA_STREAM per stream group turn others on.
+* Arming (COMPONENT_ARM_DISARM) in STABILIZE, GUIDED or LOITER, mission or not; refused with
+  MAV_RESULT_FAILED and a "PreArm:" or "Arm:" STATUSTEXT. Armed on the ground without taking
+  off, the vehicle disarms itself after ``disarm_delay_s``. A take-off is commanded in GUIDED
+  (MAV_CMD_NAV_TAKEOFF) before switching to AUTO, or MAV_CMD_MISSION_START starts the mission.
+* After landing on a mission's LAND item the vehicle disarms and resets its mission to item 1
+  (no MISSION_ITEM_REACHED for the LAND; MISSION_CURRENT back at 1).
+* SYS_STATUS reports the sensors this vehicle has (no fence, no optical flow ...), their health
+  and the pre-arm check bit; PARAM_REQUEST_LIST gets a small real parameter set
+  (:mod:`sitl.params`); MAVFTP is refused at once (FTP NAK), so ground stations fall back.
+* With a signing key (:mod:`sitl.signing`) it ignores unsigned, wrongly signed and replayed
+  messages and counts them; SETUP_SIGNING sets the key.
+
+MAV_CMD_DO_SET_MODE with base_mode CUSTOM_MODE_ENABLED selects Copter modes by number.
+Telemetry rates and the delays above are in simulated time; the GCS failsafe measures the
+ground station's silence in wall-clock time (the link is real even when the simulation runs
+faster).
 """
 
 from __future__ import annotations
@@ -23,13 +43,32 @@ from pymavlink import mavutil  # noqa: E402  (MAVLINK20 is set by the sitl packa
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from sitl import mission_store
+from sitl.params import ParamServer, vehicle_params
+from sitl.signing import SigningGuard
 from sitl.vehicle import MODE_NAMES, MODES, Vehicle
+
+ARMABLE_MODES = (MODES["STABILIZE"], MODES["GUIDED"], MODES["LOITER"])
+# SYS_STATUS sensor bits of this vehicle: 3-D gyro, accel, mag, baro, GPS, motor outputs,
+# RC receiver, AHRS, battery, pre-arm check (the last healthy only when arming would pass)
+SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x10000 | 0x200000 | 0x2000000
+PREARM_CHECK = 0x10000000
+ESTIMATE_SENSORS = 0x20 | 0x200000  # GPS and AHRS: healthy once the estimate has settled
+# REQUEST_DATA_STREAM groups (ArduPilot's assignment of our messages)
+STREAM_GROUPS = {
+    mav.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "MISSION_CURRENT", "SYSTEM_TIME"),
+    mav.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
+    mav.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
+    mav.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    mav.MAV_DATA_STREAM_EXTRA3: ("EXTENDED_SYS_STATE", "NAMED_VALUE_FLOAT", "HOME_POSITION"),
+}
+FTP_NAK, FTP_UNKNOWN_COMMAND = 129, 9
 
 DEFAULT_RATES = {"HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "GLOBAL_POSITION_INT": 10.0,
                  "LOCAL_POSITION_NED": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0,
                  "HOME_POSITION": 0.5, "EXTENDED_SYS_STATE": 1.0, "MISSION_CURRENT": 1.0,
-                 "NAMED_VALUE_FLOAT": 5.0}
-MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "GLOBAL_POSITION_INT": 33, "LOCAL_POSITION_NED": 32,
+                 "NAMED_VALUE_FLOAT": 5.0, "SYSTEM_TIME": 1.0}
+MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "SYSTEM_TIME": 2, "GLOBAL_POSITION_INT": 33,
+           "LOCAL_POSITION_NED": 32,
            "ATTITUDE": 30, "VFR_HUD": 74, "HOME_POSITION": 242, "EXTENDED_SYS_STATE": 245,
            "MISSION_CURRENT": 42, "NAMED_VALUE_FLOAT": 251}
 MSG_NAMES = {i: name for name, i in MSG_IDS.items()}
@@ -38,12 +77,17 @@ MSG_NAMES = {i: name for name, i in MSG_IDS.items()}
 @dataclass
 class SitlConfig:
     home: tuple[float, float, float] = (47.3769, 8.5417, 408.0)  # lat, lon deg; alt m AMSL
-    speedup: float = 1.0
-    ekf_settle_s: float = 2.0
-    gcs_timeout_s: float = 5.0
+    speedup: float = 1.0  # simulated seconds per wall-clock second
+    ekf_settle_s: float = 5.0  # simulated s until the position estimate and home are ready
+    mission_ready_s: float = 3.0  # simulated s until the mission store takes uploads
+    disarm_delay_s: float = 10.0  # simulated s armed on the ground before disarming itself
+    gcs_timeout_s: float = 5.0  # wall s of ground-station silence before the failsafe
     failsafe: str = "rtl"  # or "hold"
-    rtl_alt: float = 15.0
-    acceptance_radius: float = 1.0
+    rtl_alt: float = 15.0  # m above home
+    acceptance_radius: float = 1.0  # m
+    default_streams: bool = False  # True: stream DEFAULT_RATES without being asked
+    echo: bool = False  # print the vehicle's events (STATUSTEXT) on stdout
+    signing_key: bytes | None = None  # MAVLink 2 signing: ignore unsigned messages
 
 
 class Autopilot:
@@ -62,8 +106,13 @@ class Autopilot:
             self.scene_offset = np.array([float(e), float(n), float(u)])
         self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
                                                autoreconnect=True)
-        self.store = mission_store.MissionStore(self._send)
-        self.rates = dict(DEFAULT_RATES)
+        self.store = mission_store.MissionStore(self._send, home_item=self._home_item)
+        self.rates = dict(DEFAULT_RATES) if self.config.default_streams else \
+            {name: (1.0 if name == "HEARTBEAT" else 0.0) for name in DEFAULT_RATES}
+        self.params = ParamServer(vehicle_params(self), self._send)
+        self.signing = SigningGuard(self.conn, self.config.signing_key) \
+            if self.config.signing_key is not None else None
+        self.ground_since: float | None = None  # sim time armed on the ground since
         self._next = {name: 0.0 for name in self.rates}
         self.current = 1
         self.mission_state = mav.MISSION_STATE_NO_MISSION
@@ -82,11 +131,31 @@ class Autopilot:
 
     def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         self.events.append(text)
+        if self.config.echo:
+            print(f"sitl {self.now:9.1f} s  {text}", flush=True)
         self._send(mav.MAVLink_statustext_message(severity, text[:50].encode()))
 
     @property
     def now(self) -> float:
         return self.vehicle.time
+
+    @property
+    def estimate_ready(self) -> bool:
+        """Position estimate settled and home set (``ekf_settle_s`` after boot)."""
+        return self.now >= self.config.ekf_settle_s
+
+    def _home_item(self):
+        """Mission item 0 as the vehicle reports it: its home, zeros before home is set."""
+        h = self.config.home if self.estimate_ready else (0.0, 0.0, 0.0)
+        return mission_store.Item(0, 0, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, (0.0, 0.0, 0.0, 0.0),
+                                  int(round(h[0] * 1e7)), int(round(h[1] * 1e7)),
+                                  math.trunc(h[2] * 100) / 100)
+
+    def signing_counts(self) -> dict:
+        """Messages ignored for want of a valid signature, by kind (zeros without a key)."""
+        if self.signing is None:
+            return {"unsigned": 0, "bad_signature": 0, "replayed": 0}
+        return self.signing.refresh()
 
     def geodetic(self, enu: np.ndarray) -> tuple[float, float, float]:
         import pymap3d
@@ -130,6 +199,7 @@ class Autopilot:
             self._guidance()
             self._check_collision()
             self._failsafe()
+            self._auto_disarm()
             self.telemetry()
             remaining -= dt
         self.telemetry()
@@ -159,7 +229,7 @@ class Autopilot:
                 self.statustext("GCS link regained")
             return
         handler = {
-            "MISSION_COUNT": lambda m: self.store.on_count(m, time.monotonic()),
+            "MISSION_COUNT": self._mission_count,
             "MISSION_ITEM_INT": lambda m: self.store.on_item(m, time.monotonic()),
             "MISSION_ITEM": lambda m: self.store.on_item(m, time.monotonic()),
             "MISSION_REQUEST_LIST": self.store.on_request_list,
@@ -172,6 +242,12 @@ class Autopilot:
             "COMMAND_INT": self._command,
             "SET_MODE": lambda m: self._set_mode(int(m.custom_mode)),
             "SET_POSITION_TARGET_GLOBAL_INT": self._guided_target,
+            "REQUEST_DATA_STREAM": self._request_data_stream,
+            "PARAM_REQUEST_LIST": self.params.on_request_list,
+            "PARAM_REQUEST_READ": self.params.on_request_read,
+            "PARAM_SET": self.params.on_set,
+            "FILE_TRANSFER_PROTOCOL": self._ftp,
+            "SETUP_SIGNING": self._setup_signing,
         }.get(kind)
         if handler is not None:
             handler(msg)
@@ -181,6 +257,52 @@ class Autopilot:
             total = len(self.store.lists[0])
             self.mission_state = (mav.MISSION_STATE_NOT_STARTED if total > 1
                                   else mav.MISSION_STATE_NO_MISSION)
+
+    def _mission_count(self, msg) -> None:
+        if self.now < self.config.mission_ready_s and getattr(msg, "mission_type", 0) == 0:
+            self._send(mav.MAVLink_mission_ack_message(msg.get_srcSystem(),
+                                                       msg.get_srcComponent(),
+                                                       mav.MAV_MISSION_NO_SPACE, 0))
+            self.statustext("Only 0 items are supported", mav.MAV_SEVERITY_WARNING)
+            return
+        self.store.on_count(msg, time.monotonic())
+
+    def _request_data_stream(self, msg) -> None:
+        groups = STREAM_GROUPS.values() if msg.req_stream_id == mav.MAV_DATA_STREAM_ALL else \
+            [STREAM_GROUPS.get(msg.req_stream_id, ())]
+        rate = float(msg.req_message_rate) if msg.start_stop else 0.0
+        for names in groups:
+            for name in names:
+                self.rates[name] = rate
+
+    def _ftp(self, msg) -> None:
+        """MAVFTP is not offered: NAK every request at once (UnknownCommand)."""
+        payload = bytes(msg.payload)
+        reply = bytearray(251)
+        reply[0:2] = payload[0:2]  # seq_number, echoed
+        reply[2] = payload[2]  # session
+        reply[3] = FTP_NAK
+        reply[4] = 1  # size: one error byte
+        reply[5] = payload[3]  # req_opcode
+        reply[12] = FTP_UNKNOWN_COMMAND
+        self._send(mav.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(),
+                                                              msg.get_srcComponent(),
+                                                              list(reply)))
+
+    def _setup_signing(self, msg) -> None:
+        """SETUP_SIGNING: sign with this key from now on (an all-zero key turns signing off)."""
+        key = bytes(msg.secret_key)
+        if not any(key):
+            if self.signing is not None:
+                self.conn.mav.signing.secret_key = None
+                self.conn.mav.signing.sign_outgoing = False
+                self.signing = None
+            self.statustext("Signing disabled")
+            return
+        self.signing = SigningGuard(self.conn, key)
+        self.conn.mav.signing.timestamp = max(self.conn.mav.signing.timestamp,
+                                              int(msg.initial_timestamp))
+        self.statustext("Signing enabled")
 
     def _ack(self, msg, command: int, result: int) -> None:
         self._send(mav.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
@@ -193,12 +315,16 @@ class Autopilot:
         v = self.vehicle
         if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] >= 0.5:
+                if v.armed:
+                    self._ack(msg, c, ok)
+                    return
                 reason = self._prearm_failure()
                 if reason:
-                    self.statustext(f"PreArm: {reason}", mav.MAV_SEVERITY_CRITICAL)
-                    self._ack(msg, c, denied)
+                    self.statustext(reason, mav.MAV_SEVERITY_CRITICAL)
+                    self._ack(msg, c, mav.MAV_RESULT_FAILED)
                     return
                 v.armed = True
+                self.ground_since = self.now if v.landed else None
                 self.statustext("Arming motors")
             else:
                 if not v.landed and p[1] != 21196:
@@ -264,15 +390,28 @@ class Autopilot:
             self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
 
     def _prearm_failure(self) -> str | None:
-        if self.now < self.config.ekf_settle_s:
-            return "waiting for position estimate"
+        """Why arming would fail now, as ArduPilot words it, or None."""
+        if not self.estimate_ready:
+            return "PreArm: AHRS: waiting for home"
         if self.vehicle.crashed:
-            return "vehicle crashed"
-        has_mission = len(self.store.lists[0]) > 1
-        guided = self.vehicle.mode == MODES["GUIDED"]
-        if not (has_mission or guided):
-            return "no mission and not in GUIDED"
+            return "PreArm: vehicle crashed"
+        if self.vehicle.mode not in ARMABLE_MODES:
+            return "Arm: Mode not armable"
         return None
+
+    def _auto_disarm(self) -> None:
+        """Armed on the ground without taking off for ``disarm_delay_s``: disarm."""
+        v = self.vehicle
+        if not v.armed or not v.landed:
+            self.ground_since = None
+            return
+        if self.ground_since is None:
+            self.ground_since = self.now
+        elif self.now - self.ground_since >= self.config.disarm_delay_s:
+            v.armed = False
+            v.target = None
+            self.ground_since = None
+            self.statustext("Disarming motors")
 
     def _set_mode(self, mode: int) -> None:
         v = self.vehicle
@@ -381,12 +520,9 @@ class Autopilot:
                 v.armed = False
                 v.target = None
                 self.statustext("Landed, disarming")
-                if v.mode == MODES["AUTO"]:
-                    items = self.store.lists[0]
-                    if self.current < len(items):
-                        self._send(mav.MAVLink_mission_item_reached_message(self.current))
-                    self.current = len(items)
-                    self.mission_state = mav.MISSION_STATE_COMPLETE
+                if v.mode == MODES["AUTO"]:  # as ArduPilot: the mission starts over
+                    self.current = 1
+                    self._emit("MISSION_CURRENT")
         elif event == "swing":
             self.statustext(f"Load swing {math.degrees(v.swing):.1f} deg over bound",
                             mav.MAV_SEVERITY_WARNING)
@@ -449,11 +585,18 @@ class Autopilot:
                                                      mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
                                                      v.mode, status, 3))
         elif name == "SYS_STATUS":
-            sensors = 0x3FFFFFFF
-            self._send(mav.MAVLink_sys_status_message(sensors, sensors, sensors, 200, 12600,
+            present = SENSORS | PREARM_CHECK
+            health = SENSORS if self.estimate_ready else SENSORS & ~ESTIMATE_SENSORS
+            if self._prearm_failure() is None or v.armed:
+                health |= PREARM_CHECK
+            self._send(mav.MAVLink_sys_status_message(present, SENSORS, health, 200, 12600,
                                                       -1, 90, 0, 0, 0, 0, 0, 0))  # 12.6 V
+        elif name == "SYSTEM_TIME":
+            self._send(mav.MAVLink_system_time_message(int(time.time() * 1e6), t_ms))
         elif name == "GLOBAL_POSITION_INT":
             hdg = int((math.degrees(math.atan2(vel[0], vel[1])) % 360) * 100)
+            if not self.estimate_ready:  # no fix yet: ArduPilot reports 0, 0
+                lat = lon = 0.0
             self._send(mav.MAVLink_global_position_int_message(
                 t_ms, int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(pos[2] * 1000),
                 int(vel[1] * 100), int(vel[0] * 100), int(-vel[2] * 100), hdg))
@@ -472,6 +615,8 @@ class Autopilot:
             self._send(mav.MAVLink_vfr_hud_message(speed, speed, hdg, 50 if v.armed else 0,
                                                    float(alt), float(vel[2])))
         elif name == "HOME_POSITION":
+            if not self.estimate_ready:
+                return
             h = self.config.home
             self._send(mav.MAVLink_home_position_message(
                 int(h[0] * 1e7), int(h[1] * 1e7), int(h[2] * 1000), 0, 0, 0, [1, 0, 0, 0],

@@ -13,24 +13,74 @@ DEFAULT_LISTEN = "tcpin:127.0.0.1:5760"  # as ArduPilot SITL; or udpout:127.0.0.
 
 def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", type=Path, help="scene mesh for collision detection "
-                        "(default: the shipped downtown; its origin becomes home)")
+                        "(default: the shipped downtown)")
     parser.add_argument("--home", type=vector(3, "LAT,LON,ALT"),
                         help="home latitude, longitude (deg), altitude (m AMSL); default: the "
-                        "scene's origin")
+                        "ground below the scene's default start (a free spot), else its origin")
     parser.add_argument("--listen", default=DEFAULT_LISTEN,
                         help=f"MAVLink URL to serve (default {DEFAULT_LISTEN}; e.g. "
                         "udpout:127.0.0.1:14550)")
-    parser.add_argument("--speedup", type=positive_float, default=1.0)
+    parser.add_argument("--speedup", type=positive_float, default=1.0,
+                        help="simulated seconds per wall-clock second (default 1)")
     parser.add_argument("--controller", choices=("pd", "rl"), default="pd",
                         help="flight controller between items (default pd guidance)")
-    parser.add_argument("--duration", type=positive_float, help="stop after N s (wall clock)")
-    parser.add_argument("--failsafe", choices=("rtl", "hold"), default="rtl")
-    parser.add_argument("--gcs-timeout", type=positive_float, default=5.0)
+    parser.add_argument("--duration", type=positive_float,
+                        help="stop after this many wall-clock seconds (default: run until "
+                        "Ctrl-C)")
+    parser.add_argument("--failsafe", choices=("rtl", "hold"), default="rtl",
+                        help="what the vehicle does when the ground station falls silent: "
+                        "return to launch or hold position (default rtl)")
+    parser.add_argument("--gcs-timeout", type=positive_float, default=5.0,
+                        help="wall-clock seconds without a ground-station heartbeat before the "
+                        "failsafe (default 5)")
+    parser.add_argument("--default-streams", action="store_true",
+                        help="stream telemetry without being asked (ArduCopter streams nothing "
+                        "until a ground station asks; default off, as ArduCopter)")
+    parser.add_argument("--signing-key", type=Path,
+                        help="MAVLink 2 signing key file (64 hex digits): sign what the vehicle "
+                        "sends and ignore unsigned, wrongly signed and replayed messages")
+    parser.add_argument("--quiet", action="store_true",
+                        help="do not print the vehicle's events (mode changes, arming, "
+                        "failsafe, crash, landing)")
     parser.set_defaults(handler=run_sitl)
 
 
+def default_home(world) -> tuple[float, float, float]:
+    """The ground below the scene's default start (a free spot of the shipped scenes), else the
+    scene's origin: latitude, longitude (deg), altitude (m AMSL)."""
+    from cargo_prm.missions.geo import enu_to_geodetic
+
+    try:
+        start, _ = world.default_endpoints()
+    except InputError:
+        return tuple(float(v) for v in world.scene.origin)
+    lat, lon, alt = enu_to_geodetic(start[0], start[1], world.scene.ground_z,
+                                    *world.scene.origin)
+    return float(lat), float(lon), float(alt)
+
+
+def check_home(world, home) -> None:
+    """Refuse a home where the vehicle (1 m above the ground, its load hanging below) would
+    stand inside or touch a building."""
+    import numpy as np
+
+    from cargo_prm.missions.geo import geodetic_to_enu
+
+    e, n, _ = np.asarray(geodetic_to_enu(home[0], home[1], home[2], *world.scene.origin),
+                         float).reshape(-1)[:3]
+    at = np.array([[e, n, world.scene.ground_z + 1.0]])
+    if world.checker.hits_scene(at)[0]:
+        free = default_home(world)
+        raise InputError(f"--home {home[0]:.6f},{home[1]:.6f},{home[2]:g} lies inside a building "
+                         f"of the scene ({e:.0f} m east, {n:.0f} m north of its "
+                         f"origin); choose a free spot, e.g. --home {free[0]:.6f},{free[1]:.6f},"
+                         f"{free[2]:.2f}")
+
+
 def make_autopilot(listen: str, scene: Path | None, home, speedup: float, controller: str,
-                   failsafe: str = "rtl", gcs_timeout: float = 5.0):
+                   failsafe: str = "rtl", gcs_timeout: float = 5.0, *,
+                   default_streams: bool = False, echo: bool = False,
+                   signing_key: bytes | None = None):
     import sitl  # noqa: F401
     from cargo_prm.link import check_url
     from sitl.autopilot import Autopilot, SitlConfig
@@ -42,9 +92,10 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
     if host not in ("127.0.0.1", "localhost", "0.0.0.0", "::1") and not host.startswith("127."):
         raise InputError(f"--listen {listen}: only loopback addresses are served (127.0.0.1)")
     world = UrbanWorld.load(scene)
-    home = tuple(world.scene.origin) if home is None else tuple(float(v) for v in home)
+    home = default_home(world) if home is None else tuple(float(v) for v in home)
     if not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
         raise InputError(f"--home {home} is not a valid latitude, longitude, altitude")
+    check_home(world, home)
     vehicle = Vehicle()
     if controller == "rl":  # the learned policy, behind its swing shield
         from urban.policy import TorchPolicy
@@ -55,7 +106,8 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
                                      TaskConfig(action_scale=vehicle.action_scale,
                                                 control_dt=vehicle.guidance_dt))
     config = SitlConfig(home=home, speedup=speedup, failsafe=failsafe,
-                        gcs_timeout_s=gcs_timeout)
+                        gcs_timeout_s=gcs_timeout, default_streams=default_streams, echo=echo,
+                        signing_key=signing_key)
     try:
         return Autopilot(listen, config, vehicle, checker=world.checker)
     except OSError as exc:
@@ -63,9 +115,19 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
 
 
 def run_sitl(args: argparse.Namespace) -> int:
+    from cargo_prm.link import read_signing_key
+
+    key = read_signing_key(args.signing_key) if args.signing_key is not None else None
     ap = make_autopilot(args.listen, args.scene, args.home, args.speedup, args.controller,
-                        args.failsafe, args.gcs_timeout)
-    print(f"sitl      serving MAVLink 2 on {args.listen}, home {ap.config.home}, speed-up "
-          f"{args.speedup:g}x, controller {args.controller}", flush=True)
+                        args.failsafe, args.gcs_timeout, default_streams=args.default_streams,
+                        echo=not args.quiet, signing_key=key)
+    h = ap.config.home
+    print(f"sitl      serving MAVLink 2 on {args.listen}, home {h[0]:.6f}, {h[1]:.6f}, "
+          f"{h[2]:.2f} m AMSL, speed-up {args.speedup:g}x, controller {args.controller}"
+          f"{', signed' if key else ''}", flush=True)
     ap.run(args.duration)
+    counts = ap.signing_counts()
+    if any(counts.values()):
+        print(f"sitl      ignored {counts['unsigned']} unsigned, {counts['bad_signature']} "
+              f"wrongly signed and {counts['replayed']} replayed messages", flush=True)
     return 0

@@ -13,20 +13,28 @@ from cargo_prm.cli_args import positive_float
 
 
 def register(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder")
-    parser.add_argument("--speedup", type=positive_float, default=40.0)
+    parser.add_argument("--out", type=Path, default=Path("out"),
+                        help="output folder (default out; created if missing)")
+    parser.add_argument("--speedup", type=positive_float, default=40.0,
+                        help="simulated seconds per wall-clock second (default 40)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
     import json
 
-    from cargo_prm.flight import fly_mission
+    from cargo_prm.errors import InputError
+    from cargo_prm.flight import fly_mission, format_summary
     from cargo_prm.missions import write_mission
+    from cargo_prm.outputs import check_writable
     from sitl.cli import make_autopilot
     from urban.fly_cli import plan_mission
 
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} is a file; give a folder")
     args.out.mkdir(parents=True, exist_ok=True)
+    check_writable(args.out / "telemetry.csv", "--out")
     t0 = time.monotonic()
     mission = plan_mission(None, None, None, hold=5.0)
     for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
@@ -49,7 +57,7 @@ def run_demo(args: argparse.Namespace) -> int:
         thread.join(timeout=5)
         ap.conn.close()
     summary["swing_violations"] = ap.vehicle.swing_violations
-    print(json.dumps(summary, indent=2))
+    print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     print(f"wrote     {args.out}/telemetry.csv, {args.out}/flight.png "
           f"(total {time.monotonic() - t0:.0f} s)")
     return 0

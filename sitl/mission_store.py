@@ -8,7 +8,9 @@ again keeping the previous list. A legacy MISSION_ITEM (float coordinates) is ac
 of MISSION_ITEM_INT. Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then each
 MISSION_REQUEST_INT / MISSION_REQUEST is answered with MISSION_ITEM_INT. MISSION_CLEAR_ALL
 empties a list. Frames 0/3/10 and their deprecated _INT twins 5/6/11 are accepted with the same
-meaning. As ArduPilot does, item 0 of the mission list is the home position.
+meaning. As ArduPilot does, item 0 of the mission list is the home position: an uploaded item 0
+is kept in its place but never read back (``home_item()`` answers for it), and mission items are
+stored at ArduPilot's precision (:func:`ardupilot_storage`).
 
 The time-out starts at ``item_timeout`` (1.5 s, the MAVLink guide's default for an unknown
 link) and then adapts to the link: five times the smoothed round trip of the answered requests,
@@ -18,7 +20,8 @@ worst case. Times are wall-clock seconds: the link is real even when the simulat
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
@@ -58,8 +61,9 @@ class MissionStore:
     """Holds the lists and runs transfers; ``send(msg)`` puts a message on the wire."""
 
     def __init__(self, send, item_timeout: float = 1.5, retries: int = 10,
-                 min_timeout: float = 0.02) -> None:
+                 min_timeout: float = 0.02, home_item=None) -> None:
         self.send = send
+        self.home_item = home_item  # () -> Item reported as mission item 0 (None: as stored)
         self.item_timeout, self.retries, self.min_timeout = item_timeout, retries, min_timeout
         self.rtt: float | None = None
         self.completed: tuple[int, int] | None = None  # (mission_type, count) of the last upload
@@ -163,6 +167,8 @@ class MissionStore:
             self._ack(msg, mav.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
         it = items[msg.seq]
+        if mtype == 0 and msg.seq == 0 and self.home_item is not None:
+            it = self.home_item()
         self.send(mav.MAVLink_mission_item_int_message(
             msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command,
             it.current, it.autocontinue, *it.params, it.x, it.y, it.z, mtype))
@@ -206,5 +212,18 @@ def _to_item(msg, mtype: int) -> tuple[Item | None, int | None]:
         return None, mav.MAV_MISSION_INVALID_PARAM6_Y
     if not (msg.z == msg.z) or abs(msg.z) > 10_000:
         return None, mav.MAV_MISSION_INVALID_PARAM7
-    return Item(msg.seq, FRAMES[msg.frame], msg.command, msg.current, msg.autocontinue, params,
-                x, y, float(msg.z), mtype), None
+    item = Item(msg.seq, FRAMES[msg.frame], msg.command, msg.current, msg.autocontinue, params,
+                x, y, float(msg.z), mtype)
+    return (ardupilot_storage(item) if mtype == 0 else item), None
+
+
+def ardupilot_storage(item: Item) -> Item:
+    """A mission item as ArduPilot Copter stores it: the altitude in whole centimetres
+    (truncated), a waypoint's hold and a loiter's time in whole seconds, a waypoint's params
+    2-4 dropped (Copter uses WPNAV_RADIUS, not a per-item acceptance radius)."""
+    p = list(item.params)
+    if item.command in (16, 19):
+        p[0] = float(math.trunc(p[0])) if p[0] == p[0] else 0.0
+    if item.command == 16:
+        p[1:] = [0.0, 0.0, 0.0]
+    return replace(item, z=math.trunc(item.z * 100) / 100, params=tuple(p))

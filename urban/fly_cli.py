@@ -1,5 +1,5 @@
-"""``cargo-prm fly``: upload a mission to a MAVLink vehicle (ours or ArduPilot/PX4 SITL) and fly
-it, or plan through a scene and fly the plan."""
+"""``cargo-prm fly``: upload a mission to a MAVLink vehicle (ours, ArduPilot or PX4 SITL, a real
+vehicle) and fly it, or plan through a scene first and fly the plan."""
 
 from __future__ import annotations
 
@@ -11,40 +11,69 @@ from cargo_prm.cli_args import positive_float, vector
 
 
 def register(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--link", required=True, help="MAVLink URL, e.g. tcp:127.0.0.1:5760")
+    parser.add_argument("--link", required=True,
+                        help="MAVLink URL, e.g. tcp:127.0.0.1:5760 (ArduPilot SITL) or "
+                        "udpin:0.0.0.0:14550")
     parser.add_argument("--mission", type=Path, help="mission file (.plan/.waypoints/.kml/"
                         ".geojson)")
     parser.add_argument("--scene", type=Path, help="plan through this scene first (with --goal)")
     parser.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
     parser.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
-    parser.add_argument("--log", type=Path, default=Path("telemetry.csv"))
-    parser.add_argument("--plot", type=Path, default=Path("flight.png"))
-    parser.add_argument("--timeout", type=positive_float, default=900.0)
+    parser.add_argument("--log", type=Path, default=Path("telemetry.csv"),
+                        help="telemetry CSV, written row by row as it flies (default "
+                        "telemetry.csv)")
+    parser.add_argument("--plot", type=Path, default=Path("flight.png"),
+                        help="picture of the flown path and the swing (.png, default flight.png)")
+    parser.add_argument("--timeout", type=positive_float, default=900.0,
+                        help="give up if the mission has not finished this many wall-clock "
+                        "seconds after its start (default 900)")
+    parser.add_argument("--on-interrupt", choices=("leave", "rtl", "land"), default="leave",
+                        help="on Ctrl-C: leave the vehicle flying its mission, or command "
+                        "RTL or LAND (default leave)")
+    parser.add_argument("--signing-key", type=Path,
+                        help="MAVLink 2 signing key file (64 hex digits): sign everything sent "
+                        "and accept only signed messages")
+    parser.add_argument("--send-key", action="store_true",
+                        help="with --signing-key: first give the key to the vehicle "
+                        "(SETUP_SIGNING), as a ground station does once over a trusted link")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run_fly)
 
 
 def run_fly(args: argparse.Namespace) -> int:
     from cargo_prm.errors import InputError
-    from cargo_prm.flight import fly_mission
-    from cargo_prm.link import check_url
+    from cargo_prm.flight import FlightOptions, check_mission, fly_mission, format_summary
+    from cargo_prm.link import check_url, read_signing_key
     from cargo_prm.missions import read_mission
+    from cargo_prm.outputs import check_writable
+    from cargo_prm.plotting import check_png_target
 
     check_url(args.link)
     if args.log.suffix.lower() != ".csv":
         raise InputError(f"telemetry log {args.log} must end in .csv")
+    check_writable(args.log, "--log")
+    check_writable(check_png_target(args.plot), "--plot")
     if (args.mission is None) == (args.goal is None):
         raise InputError("give either --mission FILE or --goal E,N,U (with --scene) to plan")
+    if args.send_key and args.signing_key is None:
+        raise InputError("--send-key needs --signing-key FILE")
+    key = read_signing_key(args.signing_key) if args.signing_key is not None else None
     if args.mission is not None:
         mission = read_mission(args.mission)
     else:
         mission = plan_mission(args.scene, args.start, args.goal)
-    summary = fly_mission(args.link, mission, args.log, args.plot, args.timeout)
-    print(json.dumps(summary, indent=2))
+    check_mission(mission)
+    options = FlightOptions(timeout=args.timeout, on_interrupt=args.on_interrupt,
+                            signing_key=key, setup_signing=args.send_key)
+    summary = fly_mission(args.link, mission, args.log, args.plot, options=options)
+    print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     print(f"wrote     {args.log}, {args.plot}")
     return 0
 
 
 def plan_mission(scene, start, goal, hold: float = 0.0):
+    """Plan through ``scene`` (default downtown) from ``start`` to ``goal`` (scene ENU metres;
+    the scene's default endpoints where not given) and return the mission."""
     import numpy as np
 
     from cargo_prm.missions import mission_from_enu_path
@@ -53,10 +82,11 @@ def plan_mission(scene, start, goal, hold: float = 0.0):
     from urban.world import UrbanWorld
 
     world = UrbanWorld.load(scene)
-    s, g = world.default_endpoints() if start is None and goal is None else (None, None)
-    s = np.asarray(start, float) if start is not None else (s if s is not None else
-                                                             world.default_endpoints()[0])
-    g = np.asarray(goal, float) if goal is not None else g
+    if start is None or goal is None:
+        default_start, default_goal = world.default_endpoints()
+        start = default_start if start is None else start
+        goal = default_goal if goal is None else goal
+    s, g = np.asarray(start, float), np.asarray(goal, float)
     roadmap = Roadmap.build(world.space, world.planner, 5000, connection_distance=100.0, seed=0)
     path = query(roadmap, world.planner, s, g, smooth=True)
     return mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,

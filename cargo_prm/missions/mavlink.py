@@ -49,3 +49,41 @@ def items_to_mission(items: list[dict], home: Home, home_item: bool = True) -> M
                                hold_s=p[0] if kind in (ItemKind.WAYPOINT, ItemKind.HOLD) else 0.0,
                                acceptance_radius=p[1] if kind is ItemKind.WAYPOINT else 0.0))
     return Mission(home, tuple(out))
+
+
+MAX_ITEMS = 65_535  # MISSION_COUNT.count is a uint16
+ALT_STEP = 0.01  # m: ArduPilot stores altitudes as whole centimetres (truncated)
+HOLD_STEP = 1.0  # s: ArduPilot stores a waypoint's hold / a loiter's time as whole seconds
+HOLD_COMMANDS = {16, 19}  # NAV_WAYPOINT, NAV_LOITER_TIME: param1 is a time
+EQUIVALENT_FRAMES = {5: 0, 6: 3, 11: 10}  # the deprecated _INT frames mean the same
+
+
+def items_match(sent: list[dict], back: list[dict], home_item: bool = False) -> str | None:
+    """Compare a mission read back from a vehicle with the upload, as a ground station must.
+
+    Item 0 is skipped where it is the home position (``home_item``: ArduPilot never stores an
+    uploaded item 0; it reports its own home there, which moves when it arms). Per item: the
+    command and frame exactly (_INT frame twins equal), latitude and longitude exactly (both
+    are integers of 1e-7 degrees on the wire), the altitude to the vehicle's storage precision
+    (whole centimetres, truncated: within ``ALT_STEP``), a waypoint's hold or a loiter's time
+    to whole seconds (``HOLD_STEP``). Other params are not compared: autopilots normalise the
+    ones they do not use (ArduPilot reads a LAND's param4 back as 1, drops a Copter waypoint's
+    acceptance radius). Returns None when they match, else what differs."""
+    if len(back) != len(sent):
+        return f"{len(back)} items read back, {len(sent)} sent"
+    for a, b in list(zip(sent, back, strict=True))[1 if home_item else 0:]:
+        seq = a.get("seq", sent.index(a))
+        if a["command"] != b["command"]:
+            return f"item {seq}: command {b['command']}, sent {a['command']}"
+        if EQUIVALENT_FRAMES.get(a["frame"], a["frame"]) != \
+                EQUIVALENT_FRAMES.get(b["frame"], b["frame"]):
+            return f"item {seq}: frame {b['frame']}, sent {a['frame']}"
+        if a["x"] != b["x"] or a["y"] != b["y"]:
+            return f"item {seq}: position {b['x']},{b['y']}, sent {a['x']},{a['y']}"
+        if abs(a["z"] - b["z"]) >= ALT_STEP + 1e-4:
+            return f"item {seq}: altitude {b['z']:.3f} m, sent {a['z']:.3f} m"
+        if a["command"] in HOLD_COMMANDS:
+            pa, pb = a["params"][0], b["params"][0]
+            if not (pa != pa and pb != pb) and abs(pa - pb) >= HOLD_STEP:
+                return f"item {seq}: hold {pb:g} s, sent {pa:g} s"
+    return None
