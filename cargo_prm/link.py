@@ -300,20 +300,25 @@ class Link:
         or ignores that, fall back to REQUEST_DATA_STREAM (all streams). Returns the method
         that worked ("interval" or "data_stream")."""
         m = self.mavutil.mavlink
-        refused = []
+        refused, answered = [], False
         for msg_id, rate in (streams or self.config.streams).items():
             try:
                 result = self.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate,
-                                      retries=2)
+                                      retries=2 if not answered else 1)
+                answered = True
             except LinkError:
                 result = None
+                if not answered:  # the vehicle ignores the command: do not ask again
+                    refused = list(streams or self.config.streams)
+                    break
             if result != m.MAV_RESULT_ACCEPTED:
                 refused.append(msg_id)
-        for msg_id, rate in OPTIONAL_STREAMS.items():
-            try:
-                self.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate, retries=0)
-            except LinkError:
-                pass
+        if answered:
+            for msg_id, rate in OPTIONAL_STREAMS.items():
+                try:
+                    self.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate, retries=0)
+                except LinkError:
+                    pass
         if not refused:
             return "interval"
         rate = int(max((streams or self.config.streams).values()))
@@ -429,8 +434,8 @@ class Link:
             for _ in range(self.config.retries + 1):
                 self.mav.mission_request_int_send(self.target_system, self.target_component,
                                                   len(items), mission_type)
-                msg = self.recv("MISSION_ITEM_INT", timeout)
-                if msg is not None and msg.seq == len(items):
+                msg = self._item_answer(len(items), mission_type, timeout)
+                if msg is not None:
                     items.append({"seq": msg.seq, "frame": msg.frame, "command": msg.command,
                                   "params": (msg.param1, msg.param2, msg.param3, msg.param4),
                                   "x": msg.x, "y": msg.y, "z": msg.z})
@@ -440,6 +445,17 @@ class Link:
         self.mav.mission_ack_send(self.target_system, self.target_component,
                                   m.MAV_MISSION_ACCEPTED, mission_type)
         return items
+
+    def _item_answer(self, seq: int, mission_type: int, timeout: float):
+        """The MISSION_ITEM_INT for ``seq`` within ``timeout``; late duplicates of earlier
+        items (a lossy link) are skipped without giving up the wait."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            msg = self.recv("MISSION_ITEM_INT", deadline - time.monotonic())
+            if msg is not None and msg.seq == seq and \
+                    getattr(msg, "mission_type", 0) == mission_type:
+                return msg
+        return None
 
     # ----------------------------------------------------------------- flight
     def set_mode(self, custom_mode: int, window: float = 0.0) -> None:
@@ -597,8 +613,9 @@ class Link:
                 state["completion"] = ("landed after the last item started"
                                        if state["landed"] else
                                        "disarmed after the last item started")
-            if state["complete"] and (state["landed"] or not state.get("landed_known")
-                                      or not self.armed):
+            if state["complete"] and state.get("airborne") and not self.armed:
+                state["landed"] = True  # a multicopter disarms only on the ground
+            if state["complete"] and (state["landed"] or not state.get("landed_known")):
                 if not state.get("landed_known"):
                     state["landed"] = None
                 return state

@@ -384,6 +384,9 @@ class Autopilot:
             if name is None:
                 self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
                 return
+            if name == "HOME_POSITION" and not self.estimate_ready:
+                self._ack(msg, c, mav.MAV_RESULT_FAILED)  # no home yet
+                return
             self._ack(msg, c, ok)
             self._emit(name)
         else:

@@ -1,5 +1,6 @@
 """``cargo-prm sitl`` / ``fly`` / ``demo`` from the command line, a lossy link, and bad input."""
 
+import json
 import random
 import socket
 import threading
@@ -30,13 +31,17 @@ def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):
     try:
         code, out, err = run(capsys, "fly", "--link", f"tcp:127.0.0.1:{port}", "--mission",
                              str(tmp_path / "m.kml"), "--log", str(tmp_path / "t.csv"),
-                             "--plot", str(tmp_path / "f.png"), "--timeout", "90")
+                             "--plot", str(tmp_path / "f.png"), "--timeout", "90", "--json")
     finally:
         stop.set()
         thread.join(timeout=5)
         ap.conn.close()
     assert code == 0, err
-    assert '"reached": 3' in out
+    summary = json.loads(out[:out.rindex("}") + 1])
+    # take-off and waypoint reached; the final LAND ends with a landing and a mission reset
+    assert summary["reached"] == 2 and summary["items"] == 3
+    assert summary["completion"] in ("landed after the last item started",
+                                     "disarmed after the last item started")
     assert (tmp_path / "t.csv").read_text().startswith("time_boot_ms,lat,lon,alt_rel,swing_deg")
     assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -107,6 +112,7 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
             link.heartbeat()
             time.sleep(0.2)
         link.wait_heartbeat()
+        link.request_streams()
         path = np.array([[0, 0, 10.0], [15, 0, 10.0], [15, 10, 12.0], [0, 10, 12.0]])
         mission = mission_from_enu_path(path, HOME)
         items = mission_to_items(mission)
@@ -149,7 +155,7 @@ def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code
 def test_demo_plans_and_flies_downtown(tmp_path, capsys):
     code, out, err = run(capsys, "demo", "--out", str(tmp_path))
     assert code == 0, err
-    assert '"reached": ' in out and (tmp_path / "flight.png").exists()
+    assert "completion" in out and (tmp_path / "flight.png").exists()
     for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
         assert (tmp_path / f"mission{suffix}").exists()
 
@@ -163,7 +169,8 @@ def test_sitl_command_serves_mavlink2_heartbeats_over_udp():
     listener.bind(("127.0.0.1", port))
     listener.settimeout(20)
     proc = subprocess.Popen([sys.executable, "-m", "cargo_prm.cli", "sitl", "--listen",
-                             f"udpout:127.0.0.1:{port}", "--speedup", "5", "--duration", "8"],
+                             f"udpout:127.0.0.1:{port}", "--speedup", "5", "--duration", "8",
+                             "--default-streams"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         from pymavlink.dialects.v20 import ardupilotmega as mav

@@ -23,7 +23,7 @@ HOME = (47.3769, 8.5417, 408.0)
 def test_mavsdk_flies_a_mission_on_our_sitl():
     from mavsdk.asyncio.plugins.action.action import ActionAsync
     from mavsdk.asyncio.plugins.mission_raw.mission_raw import MissionRawAsync
-    from mavsdk.plugins.mission_raw import MissionItem
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRawError
 
     port = free_port()
     ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0))
@@ -49,7 +49,15 @@ def test_mavsdk_flies_a_mission_on_our_sitl():
                                  param1=i["params"][0], param2=i["params"][1],
                                  param3=i["params"][2], param4=i["params"][3], x=i["x"],
                                  y=i["y"], z=i["z"], mission_type=0) for i in raw]
-            await missions.upload_mission(items)
+            for _ in range(40):  # not ready for missions at boot (NO_SPACE), as ArduCopter
+                try:
+                    await missions.upload_mission(items)
+                    break
+                except MissionRawError as exc:
+                    if exc.result.name != "TOO_MANY_MISSION_ITEMS":
+                        raise
+                    result["not_ready"] = result.get("not_ready", 0) + 1
+                    await asyncio.sleep(0.1)
             result["downloaded"] = len(await missions.download_mission())
             for _ in range(40):
                 try:
@@ -58,12 +66,21 @@ def test_mavsdk_flies_a_mission_on_our_sitl():
                 except Exception:  # PreArm: waiting for position estimate
                     await asyncio.sleep(0.25)
             await missions.start_mission()
+            # As on ArduCopter, the final LAND ends with a landing, a disarm and the mission
+            # reset to item 1 (MAVSDK's is_mission_finished never turns true): finished is
+            # the last item in progress, then disarmed.
+            last = len(raw) - 1
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                if await missions.is_mission_finished():
+            while True:
+                progress = await missions.mission_progress()
+                await asyncio.sleep(0.1)
+                if progress.current >= last:
+                    result["last_started"] = True
+                if result.get("last_started") and not ap.vehicle.armed:
                     result["finished"] = True
                     return
-                await asyncio.sleep(0.25)
+                if time.monotonic() > deadline:
+                    return
 
     try:
         asyncio.run(fly())
@@ -149,7 +166,7 @@ def test_our_client_flies_a_vehicle_that_is_not_ours():
                 time.sleep(0.2)
         link.wait_heartbeat()
         link.upload_mission(items)  # verified by downloading from MAVSDK's server
-        link.arm(wait=5.0)
+        link.arm(window=5.0)
         link.start_mission()
         state = link.monitor(15.0, last_seq=len(items) - 1)
     finally:

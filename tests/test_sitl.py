@@ -28,6 +28,7 @@ def vehicle():
     thread.start()
     link = Link(f"tcp:127.0.0.1:{port}")
     link.wait_heartbeat()
+    assert link.request_streams() == "interval"  # nothing streams until asked, as ArduCopter
     yield ap, link
     stop.set()
     thread.join(timeout=5)
@@ -161,6 +162,7 @@ def test_message_interval_and_request_message(vehicle):
     assert ap.rates["GLOBAL_POSITION_INT"] == pytest.approx(50.0)
     assert link.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1) == m.MAV_RESULT_ACCEPTED
     assert ap.rates["ATTITUDE"] == 0.0
+    link.wait_ready()  # home is set with the position estimate
     assert link.command(m.MAV_CMD_REQUEST_MESSAGE, 242) == m.MAV_RESULT_ACCEPTED
     home = link.recv("HOME_POSITION", 2.0)
     assert home is not None and home.latitude == int(HOME[0] * 1e7)
