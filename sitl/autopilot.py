@@ -78,7 +78,7 @@ MSG_NAMES = {i: name for name, i in MSG_IDS.items()}
 class SitlConfig:
     home: tuple[float, float, float] = (47.3769, 8.5417, 408.0)  # lat, lon deg; alt m AMSL
     speedup: float = 1.0  # simulated seconds per wall-clock second
-    ekf_settle_s: float = 5.0  # simulated s until the position estimate and home are ready
+    ekf_settle_s: float = 15.0  # simulated s until the position estimate and home are ready
     mission_ready_s: float = 3.0  # simulated s until the mission store takes uploads
     disarm_delay_s: float = 10.0  # simulated s armed on the ground before disarming itself
     gcs_timeout_s: float = 5.0  # wall s of ground-station silence before the failsafe

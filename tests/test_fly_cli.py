@@ -1,7 +1,6 @@
 """``cargo-prm sitl`` / ``fly`` / ``demo`` from the command line, a lossy link, and bad input."""
 
 import json
-import random
 import socket
 import threading
 import time
@@ -15,6 +14,7 @@ from cargo_prm.missions import mission_from_enu_path, write_mission
 from cargo_prm.missions.mavlink import mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
 from tests.cli_helpers import run
+from tests.lossy_link import LossyProxy
 from tests.sitl_helpers import free_port, serve
 
 HOME = (47.3769, 8.5417, 408.0)
@@ -44,54 +44,6 @@ def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):
                                      "disarmed after the last item started")
     assert (tmp_path / "t.csv").read_text().startswith("time_boot_ms,lat,lon,alt_rel,swing_deg")
     assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
-
-
-class LossyProxy:
-    """UDP relay on loopback that drops a share of the datagrams and duplicates some."""
-
-    def __init__(self, vehicle_port, drop=0.2, duplicate=0.1, seed=0):
-        self.rng = random.Random(seed)
-        self.drop, self.duplicate = drop, duplicate
-        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.front.bind(("127.0.0.1", 0))
-        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.back.bind(("127.0.0.1", 0))
-        self.vehicle = ("127.0.0.1", vehicle_port)
-        self.client = None
-        self.port = self.front.getsockname()[1]
-        self.stop = threading.Event()
-        for sock in (self.front, self.back):
-            sock.settimeout(0.05)
-        self.threads = [threading.Thread(target=self._pump, args=(self.front, True), daemon=True),
-                        threading.Thread(target=self._pump, args=(self.back, False), daemon=True)]
-        for t in self.threads:
-            t.start()
-
-    def _pump(self, sock, from_client):
-        deadline = time.monotonic() + 120  # bounded: stops by itself
-        while not self.stop.is_set() and time.monotonic() < deadline:
-            try:
-                data, addr = sock.recvfrom(65535)
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            if from_client:
-                self.client = addr
-            target = self.vehicle if from_client else self.client
-            out = self.back if from_client else self.front
-            if target is None or self.rng.random() < self.drop:
-                continue
-            copies = 2 if self.rng.random() < self.duplicate else 1
-            for _ in range(copies):
-                out.sendto(data, target)
-
-    def close(self):
-        self.stop.set()
-        for t in self.threads:
-            t.join(timeout=2)
-        self.front.close()
-        self.back.close()
 
 
 def test_upload_and_flight_survive_20_percent_loss_and_duplicates():

@@ -66,7 +66,7 @@ def upload(n_items: int, lossy: bool) -> float:
     proxy = None
     target = vport
     if lossy:
-        from test_fly_cli import LossyProxy
+        from lossy_link import LossyProxy
 
         proxy = LossyProxy(vport, drop=0.2, duplicate=0.1, seed=1)
         target = proxy.port
