@@ -14,6 +14,10 @@ $(STAMP): pyproject.toml
 		echo "installing libusb-1.0-0 (needed by open3d)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
 	fi
+	@if [ "$$(id -u)" = 0 ] && ! command -v ip >/dev/null; then \
+		echo "installing iproute2 (the ArduCopter conformance tests bring up loopback in a private namespace)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2; \
+	fi
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0

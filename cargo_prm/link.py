@@ -138,6 +138,7 @@ class Link:
         self.sensors: tuple[int, int] | None = None  # SYS_STATUS (present, health)
         self.position_sink = None  # called with a row dict for each GLOBAL_POSITION_INT
         self.uploaded_count: int | None = None  # items of the last mission uploaded
+        self._rtt: float | None = None  # smoothed command round trip, wall seconds
         self.last_position: dict | None = None
 
     def _open(self, url: str):
@@ -277,16 +278,31 @@ class Link:
         while self.vehicle_time() < end:
             self.recv((), 0.05)
 
+    @property
+    def answer_timeout(self) -> float:
+        """Wall seconds to wait for an answer: ``timeout`` until the link's round trip is
+        known, then five times its smoothed round trip (at least 0.2 s, at most ``timeout``),
+        so that a lost answer on a fast link costs little vehicle time (ArduPilot disarms
+        10 s after arming on the ground, 1 s of wall time at speed-up 10)."""
+        if self._rtt is None:
+            return self.config.timeout
+        return min(self.config.timeout, max(0.2, 5.0 * self._rtt))
+
     def command(self, command: int, *params: float, retries: int | None = None) -> int:
         """COMMAND_LONG with retries until a COMMAND_ACK; returns the MAV_RESULT."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range((retries if retries is not None else self.config.retries) + 1):
             self.mav.command_long_send(self.target_system, self.target_component, command,
                                        attempt, *p)
-            deadline = time.monotonic() + self.config.timeout
+            sent = time.monotonic()
+            deadline = sent + self.answer_timeout
             while time.monotonic() < deadline:
                 ack = self.recv("COMMAND_ACK", deadline - time.monotonic())
                 if ack is not None and ack.command == command:
+                    if attempt == 0:  # a clean round-trip sample
+                        sample = time.monotonic() - sent
+                        self._rtt = sample if self._rtt is None else \
+                            0.8 * self._rtt + 0.2 * sample
                     if ack.result == self.mavutil.mavlink.MAV_RESULT_IN_PROGRESS:
                         deadline = time.monotonic() + self.config.timeout
                         continue
@@ -371,8 +387,8 @@ class Link:
                 self.wait_vehicle(backoff)
                 backoff = min(2 * backoff, self.config.backoff_max)
                 continue
-            if result is None or result == m.MAV_MISSION_OPERATION_CANCELLED:
-                silent += 1
+            if result in (None, m.MAV_MISSION_OPERATION_CANCELLED, m.MAV_MISSION_ERROR):
+                silent += 1  # a transfer lost on the way (the vehicle timed out): again
                 if silent > self.config.retries:
                     raise LinkError("mission upload did not complete")
                 continue
@@ -403,6 +419,8 @@ class Link:
             if getattr(msg, "mission_type", 0) != mission_type:
                 continue
             if msg.get_type() == "MISSION_ACK":
+                if msg.type == self.mavutil.mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # a late or repeated item (lossy link); the transfer goes on
                 return msg.type
             if not 0 <= msg.seq < len(items):
                 continue
@@ -422,14 +440,14 @@ class Link:
         for _ in range(self.config.retries + 1):
             self.mav.mission_request_list_send(self.target_system, self.target_component,
                                                mission_type)
-            msg = self.recv("MISSION_COUNT", self.config.timeout)
+            msg = self.recv("MISSION_COUNT", self.answer_timeout)
             if msg is not None:
                 count = msg.count
                 break
         if count is None:
             raise LinkError("the vehicle did not answer MISSION_REQUEST_LIST")
         items: list[dict] = []
-        timeout = self.config.timeout + self.config.per_item
+        timeout = self.answer_timeout + self.config.per_item
         while len(items) < count:
             for _ in range(self.config.retries + 1):
                 self.mav.mission_request_int_send(self.target_system, self.target_component,
@@ -524,11 +542,17 @@ class Link:
         auto-disarm; a vehicle that disarmed on the ground is armed again (``attempts``).
         Returns the number of arming refusals."""
         refusals = 0
-        for _ in range(attempts):
+        for attempt in range(attempts):
             if self.ardupilot:
                 self.set_mode(COPTER_MODES["GUIDED"], window=self.config.arm_window)
             refusals += self.arm()
-            self.takeoff(altitude)
+            try:
+                self.takeoff(altitude)
+            except LinkError:
+                self.recv("HEARTBEAT", 1.0)
+                if self.armed or attempt == attempts - 1:
+                    raise
+                continue  # it disarmed itself before the take-off arrived: again
             if self.wait_airborne(min(1.0, altitude / 2)):
                 return refusals
         raise LinkError(f"the vehicle did not leave the ground after {attempts} take-offs"

@@ -48,6 +48,7 @@ from sitl.signing import SigningGuard
 from sitl.vehicle import MODE_NAMES, MODES, Vehicle
 
 ARMABLE_MODES = (MODES["STABILIZE"], MODES["GUIDED"], MODES["LOITER"])
+POSITION_MODES = (MODES["AUTO"], MODES["GUIDED"], MODES["LOITER"], MODES["RTL"])
 # SYS_STATUS sensor bits of this vehicle: 3-D gyro, accel, mag, baro, GPS, motor outputs,
 # RC receiver, AHRS, battery, pre-arm check (the last healthy only when arming would pass)
 SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x10000 | 0x200000 | 0x2000000
@@ -78,6 +79,7 @@ MSG_NAMES = {i: name for name, i in MSG_IDS.items()}
 class SitlConfig:
     home: tuple[float, float, float] = (47.3769, 8.5417, 408.0)  # lat, lon deg; alt m AMSL
     speedup: float = 1.0  # simulated seconds per wall-clock second
+    ins_ready_s: float = 10.0  # simulated s until the sensors are ready (STABILIZE armable)
     ekf_settle_s: float = 15.0  # simulated s until the position estimate and home are ready
     mission_ready_s: float = 3.0  # simulated s until the mission store takes uploads
     disarm_delay_s: float = 10.0  # simulated s armed on the ground before disarming itself
@@ -240,7 +242,8 @@ class Autopilot:
             "MISSION_SET_CURRENT": lambda m: self._set_current(int(m.seq)),
             "COMMAND_LONG": self._command,
             "COMMAND_INT": self._command,
-            "SET_MODE": lambda m: self._set_mode(int(m.custom_mode)),
+            "SET_MODE": lambda m: self._mode_allowed(int(m.custom_mode))
+            and self._set_mode(int(m.custom_mode)),
             "SET_POSITION_TARGET_GLOBAL_INT": self._guided_target,
             "REQUEST_DATA_STREAM": self._request_data_stream,
             "PARAM_REQUEST_LIST": self.params.on_request_list,
@@ -361,6 +364,9 @@ class Autopilot:
             if mode == MODES["AUTO"] and len(self.store.lists[0]) < 2:
                 self._ack(msg, c, denied)
                 return
+            if not self._mode_allowed(mode):
+                self._ack(msg, c, mav.MAV_RESULT_FAILED)
+                return
             self._set_mode(mode)
             self._ack(msg, c, ok)
         elif c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
@@ -393,13 +399,17 @@ class Autopilot:
             self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
 
     def _prearm_failure(self) -> str | None:
-        """Why arming would fail now, as ArduPilot words it, or None."""
-        if not self.estimate_ready:
-            return "PreArm: AHRS: waiting for home"
+        """Why arming would fail now, as ArduPilot words it, or None. As on ArduCopter, a
+        manual mode (STABILIZE) arms once the sensors are ready, before the position
+        estimate that GUIDED and LOITER need."""
+        if self.now < self.config.ins_ready_s:
+            return "PreArm: Gyros inconsistent"
         if self.vehicle.crashed:
             return "PreArm: vehicle crashed"
         if self.vehicle.mode not in ARMABLE_MODES:
             return "Arm: Mode not armable"
+        if self.vehicle.mode in POSITION_MODES and not self.estimate_ready:
+            return "PreArm: Need Position Estimate"
         return None
 
     def _auto_disarm(self) -> None:
@@ -415,6 +425,14 @@ class Autopilot:
             v.target = None
             self.ground_since = None
             self.statustext("Disarming motors")
+
+    def _mode_allowed(self, mode: int) -> bool:
+        """Modes that fly to positions need the position estimate (ArduCopter's words)."""
+        if mode in POSITION_MODES and not self.estimate_ready:
+            self.statustext(f"Mode change to {MODE_NAMES[mode]} failed: requires position",
+                            mav.MAV_SEVERITY_WARNING)
+            return False
+        return mode in MODE_NAMES
 
     def _set_mode(self, mode: int) -> None:
         v = self.vehicle

@@ -111,7 +111,9 @@ class MissionStore:
             return
         mtype = getattr(msg, "mission_type", 0)
         if mtype != up.mission_type or msg.seq != up.next_seq:
-            if msg.seq < up.next_seq:  # a duplicate: ask again for what we need
+            # as ArduPilot: say so (the transfer goes on), and ask again for what we need
+            self._ack_to(up, mav.MAV_MISSION_INVALID_SEQUENCE)
+            if msg.seq < up.next_seq:
                 self._request(now)
             return
         if up.tries == 0:  # an answer to a first request: a clean round-trip sample

@@ -240,17 +240,17 @@ def mavsdk_ground_station(v: Vehicle, workdir: Path) -> dict:
             result["downloaded"] = len(await missions.download_mission())
             await action.set_takeoff_altitude(10.0)
             refusals = 0
-            while True:
+            while True:  # a Copter arms in STABILIZE before GUIDED has a position: retry both
                 try:
                     await action.arm()
+                    await action.takeoff()
                     break
-                except Exception:  # pre-arm checks still failing
+                except Exception:  # ActionError: pre-arm checks or "requires position"
                     refusals += 1
                     if time.monotonic() > end:
                         raise
                     await asyncio.sleep(0.3)
-            result["arm_refusals"] = refusals
-            await action.takeoff()
+            result["arm_takeoff_refusals"] = refusals
             climb_end = time.monotonic() + 60 / v.speedup
             while time.monotonic() < climb_end:
                 pos = await telemetry.position()

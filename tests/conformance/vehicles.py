@@ -94,6 +94,20 @@ def our_vehicle(udp_port: int | None = None, signing_key: bytes | None = None):
         ap.conn.close()
 
 
+def _connect_tcp(port: int, wall_s: float) -> socket.socket:
+    deadline = time.monotonic() + wall_s
+    while True:
+        s = socket.socket()
+        try:
+            s.connect(("127.0.0.1", port))
+            return s
+        except ConnectionRefusedError:
+            s.close()
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
 @contextlib.contextmanager
 def arducopter(udp_port: int | None = None):
     """ArduCopter SITL on tcp:127.0.0.1:5760 (and ``udpclient`` to ``udp_port``). Only call
@@ -112,7 +126,15 @@ def arducopter(udp_port: int | None = None):
         if proc.poll() is not None:
             raise RuntimeError(f"arducopter exited with {proc.returncode}: "
                                f"{(Path(run_dir) / 'stdout.log').read_text()[-500:]}")
-        yield Vehicle("arducopter", "tcp:127.0.0.1:5760", home, ARDUCOPTER_SPEEDUP, udp_port)
+        holder = None
+        if udp_port:  # ArduPilot SITL boots once SERIAL0 has a client: hold it, silent
+            holder = _connect_tcp(5760, 10.0)
+        try:
+            yield Vehicle("arducopter", "tcp:127.0.0.1:5760", home, ARDUCOPTER_SPEEDUP,
+                          udp_port)
+        finally:
+            if holder is not None:
+                holder.close()
     finally:
         proc.terminate()
         try:
