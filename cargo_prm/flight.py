@@ -96,13 +96,14 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         from cargo_prm.plotting import check_png_target
 
         check_writable(check_png_target(plot_path), "plot")
-    link = Link(url, signing_key=opts.signing_key)
+    link = Link(url, signing_key=opts.signing_key,
+                send_key=opts.setup_signing and opts.signing_key is not None)
     log = TelemetryLog(None)
     summary: dict = {}
     try:
         link.wait_heartbeat()
         if opts.setup_signing and opts.signing_key is not None:
-            send_signing_key(link, opts.signing_key)
+            link.send_signing_key()
         summary["streams"] = link.request_streams()
         ardupilot = link.ardupilot
         items = check_mission(mission, home_item=ardupilot)
@@ -180,16 +181,6 @@ def format_summary(summary: dict) -> str:
         text = "none" if value is None else fmt.format(value)
         lines.append(f"{label:<{width}}  {text}")
     return "\n".join(lines)
-
-
-def send_signing_key(link, key: bytes) -> None:
-    """Give the vehicle our signing key (SETUP_SIGNING, sent on this link; it has no ACK)."""
-    from cargo_prm.link import _signing_now
-
-    for _ in range(3):
-        link.mav.setup_signing_send(link.target_system, link.target_component, key,
-                                    _signing_now())
-        link.recv((), 0.1)
 
 
 def _interrupt(link, action: str, modes: dict) -> str:

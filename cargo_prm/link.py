@@ -108,7 +108,10 @@ class Link:
     """A connection to one vehicle (system id learnt from its first heartbeat)."""
 
     def __init__(self, url: str, config: LinkConfig | None = None,
-                 signing_key: bytes | None = None) -> None:
+                 signing_key: bytes | None = None, send_key: bool = False) -> None:
+        """``signing_key``: sign everything sent and accept only signed messages (RADIO_STATUS
+        excepted). ``send_key``: the vehicle does not have the key yet; accept its unsigned
+        messages until :meth:`send_signing_key` has given it the key and it signs."""
         from pymavlink import mavutil
 
         self.config = config or LinkConfig()
@@ -116,9 +119,12 @@ class Link:
         self.url = check_url(url)
         self.conn = self._open(url)
         self.mav = self.conn.mav
+        self.signing_key = signing_key
+        self._accept_unsigned = send_key
         if signing_key is not None:
             self.conn.setup_signing(signing_key, sign_outgoing=True,
-                                    initial_timestamp=_signing_now())
+                                    initial_timestamp=_signing_now(),
+                                    allow_unsigned_callback=self._unsigned_ok)
         self.target_system = 1
         self.target_component = 1
         self.autopilot = None
@@ -140,6 +146,28 @@ class Link:
         self.uploaded_count: int | None = None  # items of the last mission uploaded
         self._rtt: float | None = None  # smoothed command round trip, wall seconds
         self.last_position: dict | None = None
+
+    def _unsigned_ok(self, mav, msg_id: int) -> bool:
+        return self._accept_unsigned or msg_id == 109  # RADIO_STATUS: radios cannot sign
+
+    def send_signing_key(self, vehicle_s: float = 10.0) -> None:
+        """Give the vehicle our key (SETUP_SIGNING, which has no acknowledgement: sent until the
+        vehicle's messages arrive signed, at most ``vehicle_s`` of its clock); from then on
+        unsigned messages are refused."""
+        if self.signing_key is None:
+            raise InputError("no signing key to send; give --signing-key FILE")
+        end = self.vehicle_time() + vehicle_s
+        while self.vehicle_time() < end:
+            self.mav.setup_signing_send(self.target_system, self.target_component,
+                                        self.signing_key, _signing_now())
+            stop = time.monotonic() + 0.5
+            while time.monotonic() < stop:
+                msg = self.recv("HEARTBEAT", stop - time.monotonic())
+                if msg is not None and getattr(msg, "_signed", False):
+                    self._accept_unsigned = False
+                    return
+        raise LinkError("the vehicle does not sign its messages after SETUP_SIGNING; does it "
+                        "accept a key over this link?")
 
     def _open(self, url: str):
         """Open the link; TCP is retried quietly until ``heartbeat_timeout`` (pymavlink's own

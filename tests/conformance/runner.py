@@ -13,13 +13,14 @@ from pathlib import Path
 
 
 def main(argv: list[str]) -> int:
-    from tests.conformance.scenarios import NEEDS_UDP, SCENARIOS
+    from tests.conformance.scenarios import NEEDS_SECOND_PORT, NEEDS_UDP, SCENARIOS
     from tests.conformance.vehicles import started
 
     name, workdir = argv[0], Path(argv[1])
     subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
     try:
-        with started("arducopter", udp=name in NEEDS_UDP) as vehicle:
+        with started("arducopter", udp=name in NEEDS_UDP,
+                     second_port=name in NEEDS_SECOND_PORT) as vehicle:
             result = SCENARIOS[name](vehicle, workdir)
     except AssertionError as exc:
         print(f"FAIL {exc}", flush=True)

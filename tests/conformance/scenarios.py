@@ -351,7 +351,38 @@ def mavproxy_ground_station(v: Vehicle, workdir: Path) -> dict:
     return result
 
 
+def signed_flight(v: Vehicle, workdir: Path) -> dict:
+    """MAVLink 2 signing: the client gives the vehicle a key (SETUP_SIGNING), flies the mission
+    signed (refusing unsigned messages); afterwards a keyless ground station's command gets no
+    answer."""
+    import os
+
+    from cargo_prm.flight import FlightOptions, fly_mission
+    from cargo_prm.link import LinkError
+
+    key = os.urandom(32)
+    options = FlightOptions(timeout=240.0, progress=False, signing_key=key, setup_signing=True)
+    summary = fly_mission(v.second_url, mission_for(v.home), workdir / "t.csv", None,
+                          options=options)
+    assert summary["completion"].startswith(("landed", "disarmed", "last")), summary
+    keyless = connect(v, v.second_url)
+    m = keyless.mavutil.mavlink
+    try:
+        try:
+            result = keyless.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1, retries=2)
+        except LinkError:
+            result = None
+        assert result is None, f"an unsigned command was answered (MAV_RESULT {result})"
+    finally:
+        keyless.conn.close()
+    if v.autopilot is not None:
+        assert v.autopilot.signing_counts()["unsigned"] >= 3
+    return {"flight_wall_s": summary["flight_wall_s"]}
+
+
 SCENARIOS = {f.__name__: f for f in (upload_verify_download, arming, guided_takeoff,
                                       auto_to_completion, rtl, lossy_link,
-                                      mavsdk_ground_station, mavproxy_ground_station)}
+                                      mavsdk_ground_station, mavproxy_ground_station,
+                                      signed_flight)}
 NEEDS_UDP = {"lossy_link"}
+NEEDS_SECOND_PORT = {"signed_flight"}

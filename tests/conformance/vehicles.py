@@ -65,6 +65,7 @@ class Vehicle:
     udp_port: int | None = None  # the vehicle sends to this UDP port too (lossy scenario)
     autopilot: object = None  # ours: the Autopilot, for its counters
     proxy: object = None  # the lossy relay in front of ``udp_port``, where there is one
+    second_url: str = ""  # another port of the same vehicle (ArduCopter: SERIAL1)
 
 
 def free_port(kind=socket.SOCK_STREAM) -> int:
@@ -86,8 +87,8 @@ def our_vehicle(udp_port: int | None = None, signing_key: bytes | None = None):
     thread = threading.Thread(target=ap.run, kwargs={"stop": stop, "tick": 0.001}, daemon=True)
     thread.start()
     try:
-        yield Vehicle("ours", f"tcp:127.0.0.1:{port}", ap.config.home, OUR_SPEEDUP, udp_port,
-                      ap)
+        url = f"tcp:127.0.0.1:{port}"
+        yield Vehicle("ours", url, ap.config.home, OUR_SPEEDUP, udp_port, ap, second_url=url)
     finally:
         stop.set()
         thread.join(timeout=5)
@@ -109,9 +110,12 @@ def _connect_tcp(port: int, wall_s: float) -> socket.socket:
 
 
 @contextlib.contextmanager
-def arducopter(udp_port: int | None = None):
-    """ArduCopter SITL on tcp:127.0.0.1:5760 (and ``udpclient`` to ``udp_port``). Only call
-    inside a private network namespace (the runner does)."""
+def arducopter(udp_port: int | None = None, second_port: bool = False):
+    """ArduCopter SITL on tcp:127.0.0.1:5760 (and ``udpclient`` to ``udp_port``; with
+    ``second_port`` its SERIAL1 on tcp:127.0.0.1:5762, a channel where signing is enforced:
+    ArduPilot always accepts unsigned messages on SERIAL0, taken for USB). ArduPilot SITL boots
+    once SERIAL0 has a client; where the scenario talks elsewhere, a silent client holds it.
+    Only call inside a private network namespace (the runner does)."""
     home = default_home()
     folder = ardupilot_dir()
     run_dir = tempfile.mkdtemp(prefix="arducopter.")
@@ -127,11 +131,11 @@ def arducopter(udp_port: int | None = None):
             raise RuntimeError(f"arducopter exited with {proc.returncode}: "
                                f"{(Path(run_dir) / 'stdout.log').read_text()[-500:]}")
         holder = None
-        if udp_port:  # ArduPilot SITL boots once SERIAL0 has a client: hold it, silent
+        if udp_port or second_port:  # SITL boots once SERIAL0 has a client: hold it, silent
             holder = _connect_tcp(5760, 10.0)
         try:
             yield Vehicle("arducopter", "tcp:127.0.0.1:5760", home, ARDUCOPTER_SPEEDUP,
-                          udp_port)
+                          udp_port, second_url="tcp:127.0.0.1:5762")
         finally:
             if holder is not None:
                 holder.close()
@@ -147,15 +151,16 @@ def arducopter(udp_port: int | None = None):
 
 
 @contextlib.contextmanager
-def started(kind: str, udp: bool = False):
+def started(kind: str, udp: bool = False, second_port: bool = False):
     """A vehicle of ``kind`` ("ours" or "arducopter"); with ``udp`` it also talks UDP through
     a lossy relay (20% dropped each way, 10% duplicated), as ``vehicle.proxy``."""
     from tests.lossy_link import LossyProxy
 
     proxy = LossyProxy(None, drop=0.2, duplicate=0.1, seed=3) if udp else None
-    start = our_vehicle if kind == "ours" else arducopter
+    port = proxy.back_port if proxy else None
     try:
-        with start(udp_port=proxy.back_port if proxy else None) as vehicle:
+        with (our_vehicle(udp_port=port) if kind == "ours" else
+              arducopter(udp_port=port, second_port=second_port)) as vehicle:
             vehicle.proxy = proxy
             yield vehicle
     finally:
