@@ -41,6 +41,7 @@ class FlightOptions:
     on_interrupt: str = "leave"
     signing_key: bytes | None = None
     setup_signing: bool = False  # send the key to the vehicle first (SETUP_SIGNING)
+    connect_timeout: float = 10.0  # wall s for the connection and the first heartbeat
 
 
 def check_mission(mission: Mission, home_item: bool = True) -> list[dict]:
@@ -84,7 +85,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
     """Fly ``mission`` on the vehicle at ``url``; returns a summary (wall and vehicle times in
     seconds, distance in metres, swing in degrees). Output paths are checked before the link
     is opened."""
-    from cargo_prm.link import COPTER_MODES, Link
+    from cargo_prm.link import COPTER_MODES, Link, LinkConfig
 
     opts = options or FlightOptions(timeout=timeout, progress=progress)
     check_mission(mission)  # the larger form (with home item): refuse before connecting
@@ -96,7 +97,8 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         from cargo_prm.plotting import check_png_target
 
         check_writable(check_png_target(plot_path), "plot")
-    link = Link(url, signing_key=opts.signing_key,
+    link = Link(url, LinkConfig(heartbeat_timeout=opts.connect_timeout),
+                signing_key=opts.signing_key,
                 send_key=opts.setup_signing and opts.signing_key is not None)
     log = TelemetryLog(None)
     summary: dict = {}

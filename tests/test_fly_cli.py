@@ -86,7 +86,15 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
 
 @pytest.mark.parametrize("argv,code,message", [
     (["fly", "--link", "http://example", "--mission", "m.plan"], 2, "not one pymavlink"),
-    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}"], 1, "cannot open"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}",
+      "--connect-timeout", "1.5"], 1, "cannot open link tcp:127.0.0.1:"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--log",
+      "nodir/t.csv"], 2, "folder nodir does not exist"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--plot",
+      "nodir/f.png"], 2, "folder nodir does not exist"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--send-key"], 2,
+     "--send-key needs --signing-key"),
+    (["sitl", "--home", "47.3769,8.5417,408", "--duration", "1"], 2, "inside a building"),
     (["fly", "--link", "tcp:127.0.0.1:5760"], 2, "either --mission"),
     (["sitl", "--listen", "tcpin:10.1.2.3:5760", "--duration", "1"], 2, "only loopback"),
     (["sitl", "--listen", "carrier-pigeon", "--duration", "1"], 2, "not one pymavlink"),
@@ -98,9 +106,13 @@ def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code
     fill = {"{closed}": str(free_port()), "{mission}": str(tmp_path / "m.plan")}
     argv = [a.replace("{closed}", fill["{closed}"]).replace("{mission}", fill["{mission}"])
             for a in argv]
-    got, _, err = run(capsys, *argv)
+    t0 = time.monotonic()
+    got, out, err = run(capsys, *argv)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert got == code and len(lines) == 1 and message in lines[0], err
+    assert "sleeping" not in out + err  # pymavlink's retry lines are not shown
+    assert time.monotonic() - t0 < 20
+    assert not (tmp_path / "telemetry.csv").exists()  # nothing written by a refused run
 
 
 @pytest.mark.slow
@@ -140,3 +152,75 @@ def test_sitl_command_serves_mavlink2_heartbeats_over_udp():
         proc.wait(timeout=30)
         listener.close()
     assert proc.returncode == 0, proc.stderr
+
+
+def test_a_mission_beyond_mavlinks_limit_is_refused_before_connecting(tmp_path, capsys):
+    from cargo_prm.flight import check_mission
+    from cargo_prm.missions import Mission, MissionItem
+    from cargo_prm.missions.model import Home, ItemKind
+
+    home = Home(HOME[0], HOME[1], HOME[2])
+    wp = MissionItem(ItemKind.WAYPOINT, HOME[0], HOME[1], 10.0)
+    ok = Mission(home, (wp,) * 65_534)  # + ArduPilot's home item = 65,535
+    assert len(check_mission(ok)) == 65_535
+    big = Mission(home, (wp,) * 65_535)
+    with pytest.raises(Exception, match="at most 65535"):
+        check_mission(big)
+    write_mission(tmp_path / "big.waypoints", big)
+    code, _, err = run(capsys, "fly", "--link", f"tcp:127.0.0.1:{free_port()}", "--mission",
+                       str(tmp_path / "big.waypoints"), "--log", str(tmp_path / "t.csv"),
+                       "--plot", str(tmp_path / "f.png"))
+    assert code == 2 and "at most 65535" in err and "internal error" not in err
+
+
+def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
+    """The telemetry CSV is flushed row by row: an interrupted flight keeps what was flown;
+    --on-interrupt rtl sends the vehicle home and says so."""
+    import cargo_prm.flight as flight
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0, echo=True))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+
+    def interrupt_when_up(mission, ardupilot):
+        def show(state, row):
+            if row["alt_rel"] > 5.0:
+                raise KeyboardInterrupt
+        return show
+
+    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
+    log = tmp_path / "t.csv"
+    try:
+        with pytest.raises(flight.Interrupted, match="sent RTL; the vehicle returns"):
+            flight.fly_mission(f"tcp:127.0.0.1:{port}", mission, log, tmp_path / "f.png",
+                               options=flight.FlightOptions(on_interrupt="rtl"))
+        assert ap.vehicle.mode == 6
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+    rows = log.read_text().splitlines()
+    assert rows[0] == "time_boot_ms,lat,lon,alt_rel,swing_deg" and len(rows) > 5
+    assert float(rows[-1].split(",")[3]) > 5.0  # the last row flown is there
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_sitl_prints_its_events_and_help_gives_units_and_defaults(capsys):
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=HOME, echo=True))
+    try:
+        ap.statustext("Mode GUIDED")
+    finally:
+        ap.conn.close()
+    assert "Mode GUIDED" in capsys.readouterr().out
+    for argv, words in ((["sitl", "--help"], ("--speedup", "--failsafe", "--gcs-timeout")),
+                        (["fly", "--link", "x", "--help"], ("--log", "--plot", "--timeout"))):
+        _, out, _ = run(capsys, *argv)
+        flat = " ".join(out.split())
+        for word in words:
+            assert word in flat
+        assert flat.count("(default") >= len(words)
+    _, out, _ = run(capsys, "sitl", "--help")
+    assert "wall-clock seconds without a ground-station heartbeat" in " ".join(out.split())

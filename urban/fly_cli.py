@@ -27,6 +27,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=positive_float, default=900.0,
                         help="give up if the mission has not finished this many wall-clock "
                         "seconds after its start (default 900)")
+    parser.add_argument("--connect-timeout", type=positive_float, default=10.0,
+                        help="wall-clock seconds to wait for the connection and the vehicle's "
+                        "first heartbeat (default 10)")
     parser.add_argument("--on-interrupt", choices=("leave", "rtl", "land"), default="leave",
                         help="on Ctrl-C: leave the vehicle flying its mission, or command "
                         "RTL or LAND (default leave)")
@@ -64,7 +67,8 @@ def run_fly(args: argparse.Namespace) -> int:
         mission = plan_mission(args.scene, args.start, args.goal)
     check_mission(mission)
     options = FlightOptions(timeout=args.timeout, on_interrupt=args.on_interrupt,
-                            signing_key=key, setup_signing=args.send_key)
+                            signing_key=key, setup_signing=args.send_key,
+                            connect_timeout=args.connect_timeout)
     summary = fly_mission(args.link, mission, args.log, args.plot, options=options)
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     print(f"wrote     {args.log}, {args.plot}")
