@@ -77,6 +77,8 @@ def upload(n_items: int, lossy: bool) -> float:
             link.heartbeat()
             time.sleep(0.05)
         link.wait_heartbeat()
+        while ap.now < ap.config.mission_ready_s:  # the store refuses missions at boot
+            time.sleep(0.05)
         items = [{"seq": i, "frame": 3 if i else 0, "command": 16,
                   "params": (0.0, 0.0, 0.0, 0.0), "x": 473769000 + 100 * i,
                   "y": 85417000 + 50 * i, "z": 30.0 if i else 408.0} for i in range(n_items)]
