@@ -69,6 +69,11 @@ def upload_verify_download(v: Vehicle, workdir: Path) -> dict:
         assert link.recv("GLOBAL_POSITION_INT", 1.5) is None, "streams before being asked"
         assert link.request_streams() == "interval"
         assert link.recv("GLOBAL_POSITION_INT", 3.0) is not None, "no position when asked"
+        status = link.recv("SYS_STATUS", 3.0)
+        assert status is not None, "no SYS_STATUS when asked"
+        geofence = link.mavutil.mavlink.MAV_SYS_STATUS_GEOFENCE
+        assert not status.onboard_control_sensors_enabled & geofence, "a fence claimed enabled"
+        assert status.onboard_control_sensors_present & 0x20, "no GPS among the sensors"
         items = mission_to_items(mission_for(v.home))
         t0 = time.monotonic()
         link.upload_mission(items)  # verify=True: downloads and compares as a GCS must
@@ -320,6 +325,11 @@ def mavproxy_ground_station(v: Vehicle, workdir: Path) -> dict:
         got = expect(r"Received (\d+) parameters", 60.0)
         assert got, f"MAVProxy fetched no parameters: {seen[-8:]}"
         result["params"], result["param_fetch_s"] = int(got.group(1)), time.monotonic() - t0
+        assert result["param_fetch_s"] < 30.0, "MAVProxy waited long for its parameters"
+        send("param show WPNAV_SPEED")
+        speed = expect(r"WPNAV_SPEED\s+([-\d.]+)", 10.0)
+        assert speed and float(speed.group(1)) > 0, seen[-8:]
+        result["WPNAV_SPEED"] = float(speed.group(1))
         for _ in range(10):  # the vehicle may still be refusing missions (boot)
             send(f"wp load {wpl}")
             if expect(r"Sent all \d+ waypoints|Loaded \d+ waypoints", 5.0) and \
