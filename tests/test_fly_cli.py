@@ -70,7 +70,7 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
         items = mission_to_items(mission)
         link.upload_mission(items)  # verified by download through the same lossy relay
         assert len(ap.store.lists[0]) == len(items)
-        link.set_mode(4)
+        link.set_mode(4, window=30.0)
         link.arm()
         link.takeoff(10.0)
         link.start_mission()

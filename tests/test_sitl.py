@@ -70,7 +70,7 @@ def test_bad_items_are_refused_and_the_old_mission_kept(vehicle):
 def test_arming_waits_for_the_position_estimate_and_a_flight_completes(vehicle):
     ap, link = vehicle
     link.upload_mission(mission_to_items(_mission()))
-    link.set_mode(4)  # GUIDED
+    link.set_mode(4, window=30.0)  # GUIDED, once the position estimate is ready
     link.arm()
     assert ap.vehicle.armed
     link.takeoff(10.0)
@@ -81,6 +81,8 @@ def test_arming_waits_for_the_position_estimate_and_a_flight_completes(vehicle):
         raise AssertionError(f"sim t={ap.vehicle.time:.1f} mode={ap.vehicle.mode} "
                              f"item={ap.current} events={ap.events[-6:]}") from None
     assert state["complete"] and state["landed"]
+    assert state["completion"] == "landed after the last item started"
+    assert ap.current == 1  # as ArduCopter: the mission starts over after the landing
     assert not ap.vehicle.armed and not ap.vehicle.crashed
     assert np.linalg.norm(ap.vehicle.position[:2] - [25.0, 20.0]) < 1.5
     assert state["log"] and state["swing_max"] < 10.0
@@ -89,7 +91,7 @@ def test_arming_waits_for_the_position_estimate_and_a_flight_completes(vehicle):
 def test_silent_ground_station_triggers_the_failsafe(vehicle):
     ap, link = vehicle
     link.upload_mission(mission_to_items(_mission()))
-    link.set_mode(4)
+    link.set_mode(4, window=30.0)
     link.arm()
     link.takeoff(10.0)
     link.start_mission()
@@ -108,7 +110,7 @@ def test_a_stalled_simulation_step_is_not_a_lost_ground_station(vehicle):
     must not trip the failsafe while the ground station's heartbeats wait in the socket."""
     ap, link = vehicle
     link.upload_mission(mission_to_items(_mission()))
-    link.set_mode(4)
+    link.set_mode(4, window=30.0)
     link.arm()
     link.takeoff(10.0)
     step, stalled = ap.vehicle.step, []
@@ -162,7 +164,7 @@ def test_message_interval_and_request_message(vehicle):
     assert ap.rates["GLOBAL_POSITION_INT"] == pytest.approx(50.0)
     assert link.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1) == m.MAV_RESULT_ACCEPTED
     assert ap.rates["ATTITUDE"] == 0.0
-    link.wait_ready()  # home is set with the position estimate
+    link.set_mode(4, window=30.0)  # GUIDED: needs the position estimate, as home does
     assert link.command(m.MAV_CMD_REQUEST_MESSAGE, 242) == m.MAV_RESULT_ACCEPTED
     home = link.recv("HOME_POSITION", 2.0)
     assert home is not None and home.latitude == int(HOME[0] * 1e7)
@@ -196,3 +198,75 @@ def test_flying_into_a_building_is_reported_as_a_crash():
     assert v.crashed and not v.armed
     assert any("Crash" in t for t in ap.events)
     ap.conn.close()
+
+
+def test_parameters_and_mavftp_refusal(vehicle):
+    ap, link = vehicle
+    m = link.mavutil.mavlink
+    link.mav.param_request_list_send(1, 1)
+    values = {}
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline and len(values) < len(ap.params.params):
+        msg = link.recv("PARAM_VALUE", 0.5)
+        if msg is not None:
+            values[msg.param_id] = msg.param_value
+    for name in ("SYSID_THISMAV", "WPNAV_SPEED", "RTL_ALT", "FENCE_ENABLE"):
+        assert name in values
+    assert values["WPNAV_SPEED"] == pytest.approx(ap.vehicle.gains.v_max * 100)
+    assert values["FENCE_ENABLE"] == 0 and values["SYSID_THISMAV"] == 1
+    link.mav.param_set_send(1, 1, b"RTL_ALT", 2000.0, m.MAV_PARAM_TYPE_INT32)
+    echo = link.recv("PARAM_VALUE", 2.0)
+    assert echo is not None and echo.param_id == "RTL_ALT" and echo.param_value == 2000.0
+    assert ap.config.rtl_alt == pytest.approx(20.0)
+    payload = [0] * 251
+    payload[0], payload[3] = 7, 3  # seq 7, ListDirectory
+    t0 = time.monotonic()
+    link.mav.file_transfer_protocol_send(0, 1, 1, payload)
+    nak = link.recv("FILE_TRANSFER_PROTOCOL", 2.0)
+    assert nak is not None and time.monotonic() - t0 < 1.0
+    assert nak.payload[3] == 129 and nak.payload[5] == 3 and nak.payload[0] == 7  # NAK
+
+
+def test_stored_like_ardupilot_and_refused_at_boot():
+    from sitl import mission_store
+
+    item = mission_store.Item(1, 3, 16, 0, 1, (2.5, 1.3, 0.7, 0.4), 1, 2, 77.4489)
+    stored = mission_store.ardupilot_storage(item)
+    assert stored.z == pytest.approx(77.44) and stored.params == (2.0, 0.0, 0.0, 0.0)
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=HOME))
+    sent = []
+    ap._send = sent.append
+    try:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+
+        count = mav.MAVLink_mission_count_message(1, 1, 3, 0)
+        count._header = type("H", (), {"srcSystem": 255, "srcComponent": 190})()
+        ap.handle(count)
+        assert sent[0].get_type() == "MISSION_ACK" and sent[0].type == mav.MAV_MISSION_NO_SPACE
+        assert ap.rates["GLOBAL_POSITION_INT"] == 0.0 and ap.rates["HEARTBEAT"] == 1.0
+        assert ap._prearm_failure().startswith("PreArm")  # at boot
+        ap.vehicle.time = ap.config.ins_ready_s
+        assert ap._prearm_failure() is None  # STABILIZE: no position estimate needed
+        ap.vehicle.mode = 4
+        assert "Position" in ap._prearm_failure()
+        ap.vehicle.time = ap.config.ekf_settle_s
+        assert ap._prearm_failure() is None
+        ap.vehicle.mode = 3
+        assert ap._prearm_failure() == "Arm: Mode not armable"
+    finally:
+        ap.conn.close()
+
+
+def test_armed_on_the_ground_it_disarms_itself():
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=HOME))
+    try:
+        ap.vehicle.time = ap.config.ekf_settle_s
+        ap.vehicle.armed = True
+        for _ in range(int((ap.config.disarm_delay_s - 0.5) / 0.25)):
+            ap.advance(0.25)
+        assert ap.vehicle.armed
+        for _ in range(8):
+            ap.advance(0.25)
+        assert not ap.vehicle.armed and "Disarming motors" in ap.events
+    finally:
+        ap.conn.close()
