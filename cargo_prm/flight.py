@@ -81,10 +81,12 @@ class TelemetryLog:
 
 def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
                 plot_path: Path | None = None, timeout: float = 600.0,
-                progress: bool = True, options: FlightOptions | None = None) -> dict:
+                progress: bool = True, options: FlightOptions | None = None,
+                buildings=None) -> dict:
     """Fly ``mission`` on the vehicle at ``url``; returns a summary (wall and vehicle times in
     seconds, distance in metres, swing in degrees). Output paths are checked before the link
-    is opened."""
+    is opened. ``buildings``: drawn under the track in the picture (urban.plot.SceneBuildings).
+    A mission with a geofence uploads it after the mission (where the vehicle offers fences)."""
     from cargo_prm.link import COPTER_MODES, Link, LinkConfig
 
     opts = options or FlightOptions(timeout=timeout, progress=progress)
@@ -112,6 +114,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         t0 = time.monotonic()
         link.upload_mission(items)
         upload_s = time.monotonic() - t0
+        fence = link.upload_fence(mission.fence) if mission.fence is not None else None
         takeoff = next((it.alt for it in mission.items if it.kind is ItemKind.TAKEOFF), 10.0)
         link.wait_ready()
         log = TelemetryLog(log_path)  # from the arming on: what was flown
@@ -140,6 +143,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         "upload_s": upload_s,
         "arm_takeoff_s": arm_s,
         "arm_refusals": refusals,
+        "fence_uploaded": fence,
         "flight_wall_s": flight_s,
         "flight_vehicle_s": flight_vehicle_s,
         "items": len(mission.items),
@@ -151,7 +155,9 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         "failsafe": state.get("failsafe"),
     })
     if plot_path is not None:
-        plot_flight(plot_path, mission, flown, log.rows)
+        from cargo_prm.flight_plot import plot_flight  # the picture has its own module
+
+        plot_flight(plot_path, mission, flown, log.rows, buildings=buildings)
     return summary
 
 
@@ -245,28 +251,3 @@ def _enu_track(log: list[dict], home) -> np.ndarray:
     alt = np.array([r["alt_rel"] for r in log]) + home.alt_amsl
     e, n, u = pymap3d.geodetic2enu(lat, lon, alt, home.lat, home.lon, home.alt_amsl)
     return np.column_stack([e, n, u])
-
-
-def plot_flight(target: Path, mission: Mission, flown: np.ndarray, log: list[dict]) -> None:
-    from cargo_prm.plotting import check_png_target, pyplot, save_png
-
-    target = check_png_target(target)
-    plt = pyplot()
-    plan = mission.to_enu()
-    fig, (top, swing) = plt.subplots(2, 1, figsize=(9, 10), dpi=100,
-                                     gridspec_kw={"height_ratios": [2, 1]})
-    top.plot(plan[:, 0], plan[:, 1], "o--", color="tab:blue", label="planned")
-    if len(flown):
-        top.plot(flown[:, 0], flown[:, 1], "-", color="tab:red", label="flown")
-    top.set_aspect("equal")
-    top.set_xlabel("east of home [m]")
-    top.set_ylabel("north of home [m]")
-    top.legend()
-    if log:
-        t = (np.array([r["time_boot_ms"] for r in log]) - log[0]["time_boot_ms"]) / 1000
-        swing.plot(t, [r["swing_deg"] for r in log], color="tab:orange")
-    swing.axhline(10.0, color="k", ls="--", lw=0.8, label="bound")
-    swing.set_xlabel("simulated time [s]")
-    swing.set_ylabel("load swing [deg]")
-    swing.legend()
-    save_png(fig, target)

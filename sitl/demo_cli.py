@@ -30,6 +30,7 @@ def run_demo(args: argparse.Namespace) -> int:
     from cargo_prm.outputs import check_writable
     from sitl.cli import make_autopilot
     from urban.fly_cli import plan_mission
+    from urban.plot import scene_buildings
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out} is a file; give a folder")
@@ -51,7 +52,7 @@ def run_demo(args: argparse.Namespace) -> int:
     thread.start()
     try:
         summary = fly_mission(f"tcp:127.0.0.1:{port}", mission, args.out / "telemetry.csv",
-                              args.out / "flight.png")
+                              args.out / "flight.png", buildings=scene_buildings(None, home))
     finally:
         stop.set()
         thread.join(timeout=5)

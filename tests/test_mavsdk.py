@@ -65,7 +65,12 @@ def test_mavsdk_flies_a_mission_on_our_sitl():
                     break
                 except Exception:  # PreArm: waiting for position estimate
                     await asyncio.sleep(0.25)
-            await missions.start_mission()
+            for _ in range(40):  # AUTO needs the position estimate (STABILIZE arms earlier)
+                try:
+                    await missions.start_mission()
+                    break
+                except MissionRawError:
+                    await asyncio.sleep(0.25)
             # As on ArduCopter, the final LAND ends with a landing, a disarm and the mission
             # reset to item 1 (MAVSDK's is_mission_finished never turns true): finished is
             # the last item in progress, then disarmed.

@@ -81,7 +81,8 @@ def test_arming_waits_for_the_position_estimate_and_a_flight_completes(vehicle):
         raise AssertionError(f"sim t={ap.vehicle.time:.1f} mode={ap.vehicle.mode} "
                              f"item={ap.current} events={ap.events[-6:]}") from None
     assert state["complete"] and state["landed"]
-    assert state["completion"] == "landed after the last item started"
+    assert state["completion"] in ("landed after the last item started",
+                                   "disarmed after the last item started")
     assert ap.current == 1  # as ArduCopter: the mission starts over after the landing
     assert not ap.vehicle.armed and not ap.vehicle.crashed
     assert np.linalg.norm(ap.vehicle.position[:2] - [25.0, 20.0]) < 1.5

@@ -80,9 +80,10 @@ def plan_mission(scene, start, goal, hold: float = 0.0):
     the scene's default endpoints where not given) and return the mission."""
     import numpy as np
 
-    from cargo_prm.missions import mission_from_enu_path
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
+    from urban.delivery import delivery_mission
+    from urban.flight_checks import check_flown_ends
     from urban.world import UrbanWorld
 
     world = UrbanWorld.load(scene)
@@ -91,7 +92,7 @@ def plan_mission(scene, start, goal, hold: float = 0.0):
         start = default_start if start is None else start
         goal = default_goal if goal is None else goal
     s, g = np.asarray(start, float), np.asarray(goal, float)
+    ends = check_flown_ends(world.checker, s, g)  # take-off column and descent, before work
     roadmap = Roadmap.build(world.space, world.planner, 5000, connection_distance=100.0, seed=0)
     path = query(roadmap, world.planner, s, g, smooth=True)
-    return mission_from_enu_path(path.waypoints, world.scene.origin, world.scene.ground_z,
-                                 hold_s=hold)
+    return delivery_mission(world, path.waypoints, hold_s=hold, land_z=ends.land_z)
