@@ -1,4 +1,10 @@
-"""``cargo-prm indoor plan``: PRM-SL on an occupancy map, from the command line."""
+"""``cargo-prm indoor``: plan on an occupancy map with PRM-SL or PRM-RL, evaluate the agent.
+
+``plan --local-planner sl`` (default) builds a straight-line roadmap; ``--local-planner rl``
+builds the PRM-RL roadmap of the trained diff-drive agent (edges kept by noisy rollouts),
+queries it for the fastest (``--objective cost``) or most reliable path and flies the agent
+along it with the executive. ``eval-agent`` and ``eval-prm`` live in :mod:`indoor.rl_cli`.
+"""
 
 from __future__ import annotations
 
@@ -63,11 +69,22 @@ def register(parser: argparse.ArgumentParser) -> None:
                       help="build the --roadmap file anew and overwrite it (default: reuse it)")
     plan.add_argument("--smooth", action="store_true",
                       help="shortcut-smooth the path (default: off)")
+    plan.add_argument("--local-planner", choices=("sl", "rl"), default="sl",
+                      help="sl: straight lines (PRM-SL); rl: the trained agent's rollouts "
+                           "(PRM-RL), then the agent flies the path (default: sl)")
+    plan.add_argument("--objective", choices=("cost", "reliability"), default="cost",
+                      help="cost: shortest (sl) or fastest (rl); reliability: highest product "
+                           "of edge success rates (default: cost)")
+    from indoor.rl_cli import add_rl_arguments
+    from indoor.rl_cli import register as register_rl
+
+    add_rl_arguments(plan)
     plan.add_argument("--out", type=Path, help="write the path (.csv or .json; default: none)")
     plan.add_argument("--plot", type=Path,
                       help="write a picture of map, roadmap and path (.png; default: none)")
     add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
+    register_rl(sub)
 
 
 def rule_text(distance: float | None, k: int | None) -> str:
@@ -128,7 +145,13 @@ def run_plan(args: argparse.Namespace) -> int:
     t_map = time.perf_counter() - t0
     print(f"map       {world.raw.source} ({world.raw.cols} x {world.raw.rows} cells, "
           f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)", flush=True)
-    planner = world.planner
+    planner, policy = world.planner, None
+    if args.local_planner == "rl":
+        from indoor.evaluation import rl_config_from
+        from indoor.prm_rl import load_policy, make_rl_planner
+
+        policy = load_policy(args.policy)
+        planner = make_rl_planner(world, policy, rl_config_from(args, seed=args.seed or 0))
     check_endpoints(world.space, planner, start, goal)  # before minutes of building
     with outputs:
         roadmap = None
@@ -153,29 +176,61 @@ def run_plan(args: argparse.Namespace) -> int:
                 origin += f", saved to {args.roadmap}"
         info = roadmap.summary()
         rule = rule_text(info["connection_distance"], info["k"])
+        kind = "PRM-RL, directed" if policy is not None else "PRM-SL"
         print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
-              f"components, {rule} ({origin})", flush=True)
+              f"components, {rule} ({kind}, {origin})", flush=True)
         t2 = time.perf_counter()
         try:
-            path = query(roadmap, planner, start, goal, smooth=args.smooth)
+            path = query(roadmap, planner, start, goal, smooth=args.smooth,
+                         objective=args.objective)
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "
                   f"query {t_query * 1e3:.1f} ms")
         print(f"path      {path.n_waypoints} waypoints, length {path.length:.3f} m "
               f"from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, {goal[1]:g})")
+        flight = None if policy is None else _fly(world, policy, path, args.seed or 0)
         if "out" in outputs:
+            meta = {**world.meta(), "start": start.tolist(), "goal": goal.tolist(),
+                    "local_planner": args.local_planner}
+            if flight is not None:
+                from cargo_prm.executive import OUTCOMES
+
+                meta.update(policy=policy.name, objective=args.objective, flight={
+                    "outcome": OUTCOMES[int(flight.outcome[0])],
+                    "time_s": float(flight.time[0]), "driven_m": float(flight.path_length[0]),
+                    "seed": args.seed or 0})
             write_path(outputs.staged("out"), path, frame="map frame: x right, y up, metres",
-                       meta={**world.meta(), "start": start.tolist(), "goal": goal.tolist()})
+                       meta=meta)
         if "plot" in outputs:
             from indoor.plot import plot_plan
 
             plot_plan(outputs.staged("plot"), world.raw, world.inflated, roadmap, path, start,
                       goal, title=f"{Path(world.raw.source).name}: {info['nodes']} nodes, "
                                   f"{rule}, path {path.length:.2f} m",
-                      robot_radius=world.robot_radius)
+                      robot_radius=world.robot_radius,
+                      trace=None if flight is None else flight.traces[0])
         outputs.commit()
     for name in ("out", "plot"):
         if name in outputs:
             print(f"wrote     {outputs.targets[name]}")
+    if flight is not None and int(flight.outcome[0]) != 1:
+        return 1  # a path exists, but the agent did not complete it in this noisy flight
     return 0
+
+
+def _fly(world, policy, path, seed: int):
+    """Fly the agent along ``path`` once, with noise (seeded), and print the outcome."""
+    import numpy as np
+
+    from cargo_prm.executive import OUTCOMES
+    from indoor.evaluation import fly_paths
+
+    print(f"path      expected {path.cost:.1f} s, success probability "
+          f"{path.success_probability:.3f} (product of the edges' rollout success rates)")
+    flight = fly_paths(world, policy, [path.waypoints], np.random.default_rng(seed),
+                       record=True)
+    print(f"flight    {OUTCOMES[int(flight.outcome[0])]} after {flight.time[0]:.1f} s, "
+          f"driven {flight.path_length[0]:.2f} m, {int(flight.legs_done[0])} of "
+          f"{path.n_waypoints - 1} legs (noisy, seed {seed})")
+    return flight
