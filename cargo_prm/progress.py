@@ -166,11 +166,22 @@ class Progress:
             if terminal is None:
                 isatty = getattr(self.stream, "isatty", None)
                 terminal = bool(isatty()) if callable(isatty) else False
+                terminal = terminal and _columns(self.stream) > 0  # a 0-wide pty: no bar fits
             self.mode = "bar" if terminal else "lines"
 
     def task(self, label: str, total: int | None = None, unit: str = "items") -> Task:
         """Start a stage; close it (or use ``with``) when it ends."""
         return Task(self, label, total, unit)
+
+
+def _columns(stream) -> int:
+    """Width of the terminal behind ``stream`` (0 when unknown, e.g. a pty without a size)."""
+    import os
+
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
 
 
 def silent() -> Progress:
