@@ -14,8 +14,8 @@ from cargo_prm.errors import InputError
 
 
 def format_bytes(n: float) -> str:
-    """``n`` bytes as ``12.5 GiB`` / ``300 MiB``."""
-    for unit, size in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+    """``n`` bytes as ``1.5 TiB`` / ``12.5 GiB`` / ``300 MiB``."""
+    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
         if n >= size:
             return f"{n / size:.1f} {unit}"
     return f"{n:.0f} B"

@@ -244,8 +244,12 @@ class Roadmap:
             limit = math.inf  # fits any machine: no need to read the system's figures
         else:
             limit = available_bytes()
-        check_fits(self.estimate_build_bytes(total_nodes, 0), self._what(total_nodes),
-                   "use fewer --nodes", limit)
+        least = self._fewest_pairs(n_new, len(self.nodes))
+        what = self._what(total_nodes) + (f": at least {least:,} candidate edges," if least
+                                          else "")
+        check_fits(self.estimate_build_bytes(total_nodes, least), what,
+                   "use fewer --nodes" + (", a shorter --connection-distance or a smaller --k"
+                                          if least else ""), limit)
         t0 = time.perf_counter()
         if nodes is None:
             new = sample_free(self.space, planner, n, rng, progress=progress)
@@ -294,6 +298,23 @@ class Roadmap:
         if math.isfinite(p.connection_distance):
             rule.append(f"connection distance {p.connection_distance:g}")
         return f"a roadmap of {n_nodes:,} nodes with {' and '.join(rule) or 'every pair tried'}"
+
+    def _fewest_pairs(self, n_new: int, n_old: int) -> int:
+        """A low estimate of the candidate pairs, before any node is sampled: half of ``k`` per
+        new node (pairs found from both ends merge), or a quarter of the pairs expected within
+        the connection distance for uniform nodes (the free space's boundary and shape can
+        only lower the count so far). A build refused on it would certainly not fit."""
+        if self.params.k is not None:
+            return n_new * min(self.params.k, max(n_new + n_old - 1, 0)) // 2
+        r = self.params.connection_distance
+        if not math.isfinite(r):
+            return n_new * (n_new - 1) // 2 + n_new * n_old
+        d = self.space.dim
+        side = self.space.scaled(self.space.high) - self.space.scaled(self.space.low)
+        ball = math.pi ** (d / 2) / math.gamma(d / 2 + 1) * r**d
+        share = min(ball / float(np.prod(side)), 1.0)  # chance that two nodes are within r
+        total = n_new + n_old
+        return int(0.25 * share * (total * (total - 1) / 2 - n_old * (n_old - 1) / 2))
 
     def estimate_build_bytes(self, n_nodes: int, n_pairs: int) -> float:
         """Peak bytes of a build with ``n_nodes`` nodes and ``n_pairs`` candidate pairs (all

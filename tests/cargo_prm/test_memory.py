@@ -49,6 +49,20 @@ def test_candidate_pairs_are_counted_and_refused_past_the_limit():
     Roadmap.build(space, pl, 2000, connection_distance=1.0, memory_limit=needed * 1.01)
 
 
+def test_pairs_too_many_for_memory_are_refused_before_sampling(monkeypatch):
+    import cargo_prm.roadmap
+
+    def no_sampling(*args, **kwargs):
+        raise AssertionError("sampled before refusing")
+
+    monkeypatch.setattr(cargo_prm.roadmap, "sample_free", no_sampling)
+    space, pl = planner()
+    with pytest.raises(InputError, match=r"at least [0-9,]+ candidate edges, needs about"):
+        Roadmap.build(space, pl, 10**7, connection_distance=5.0)  # ~4e12 pairs in a 10 x 10 box
+    with pytest.raises(InputError, match=r"a smaller --k"):
+        Roadmap.build(space, pl, 10**8, k=200, memory_limit=100 * 2**30)
+
+
 def test_limit_and_formatting():
     assert available_bytes() > 2**20
     assert format_bytes(35.8 * 2**30) == "35.8 GiB"
