@@ -28,7 +28,7 @@ def planner():
 
 def test_node_count_alone_is_refused_before_sampling():
     space, pl = planner()
-    with pytest.raises(InputError, match=r"1,000,000,000 nodes .* needs about .* GiB .* "
+    with pytest.raises(InputError, match=r"1,000,000,000 nodes .* needs about .* [GT]iB .* "
                                          r"available; use fewer --nodes"):
         Roadmap.build(space, pl, 10**9, connection_distance=1.0)  # would take minutes to sample
 
