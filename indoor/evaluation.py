@@ -40,16 +40,16 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 # roadmap settings per map size: (nodes, connection distance m); the small maps use the
 # DDPG+PRM paper's 350 nodes and 3 m
 SMALL_ROADMAP = (350, 3.0)
-OFFICE_ROADMAP = (1500, 4.0)
+OFFICE_ROADMAP = (1000, 3.5)
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
 
 
 def shipped_policies() -> list[Path]:
     """The shipped agents to compare: every training candidate (``diffdrive_<algo>``; the best
     of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone."""
-    stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.json")
+    stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.pt")
                    if p.stem != "diffdrive_nav")
-    return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.json")]
+    return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.pt")]
 
 
 def _held_out_worlds() -> list[IndoorWorld]:

@@ -2,7 +2,7 @@
 """PRM-RL edge validation throughput: the batched ``PolicyRollout`` against a per-edge loop.
 
     python tools/bench_prm_rl.py [--map scenes/indoor/env2.txt] [--edges 40] [--rollouts 30]
-                                 [--seed 0] [--office-nodes 1500] [--skip-build]
+                                 [--seed 0] [--office-nodes 1000] [--skip-build]
 
 Both validate the same candidate edges (pairs of free nodes within 3 m, both directions) with
 the same N rollouts, the same shipped policy and the same acceptance rule (one-sided 95 %
@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rollouts", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--policy", type=Path)
-    parser.add_argument("--office-nodes", type=int, default=1500)
+    parser.add_argument("--office-nodes", type=int, default=1000)
     parser.add_argument("--skip-build", action="store_true")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

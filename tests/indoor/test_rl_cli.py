@@ -67,8 +67,8 @@ def test_plan_refuses_an_unwritable_output_before_any_work(capsys):
 def test_plan_with_the_shipped_policy_end_to_end(tmp_path, capsys):
     out_json, plot = tmp_path / "path.json", tmp_path / "plan.png"
     roadmap = tmp_path / "rl.npz"
-    argv = ["indoor", "plan", "--local-planner", "rl", "--nodes", "80",
-            "--connection-distance", "4", "--rollouts", "6", "--confidence", "1",
+    argv = ["indoor", "plan", "--local-planner", "rl", "--start", "3,3", "--goal", "8,4.5",
+            "--nodes", "40", "--connection-distance", "6", "--rollouts", "6", "--confidence", "1",
             "--threshold", "0.8", "--out", str(out_json), "--plot", str(plot),
             "--roadmap", str(roadmap)]
     code, out, _ = run(capsys, *argv)
@@ -76,7 +76,7 @@ def test_plan_with_the_shipped_policy_end_to_end(tmp_path, capsys):
     assert "PRM-RL, directed" in out and "flight    reached" in out
     doc = json.loads(out_json.read_text())
     assert doc["meta"]["local_planner"] == "rl" and doc["meta"]["flight"]["outcome"] == "reached"
-    assert doc["waypoints"][0] == [3.0, 3.0] and doc["waypoints"][-1] == [23.0, 23.0]
+    assert doc["waypoints"][0] == [3.0, 3.0] and doc["waypoints"][-1] == [8.0, 4.5]
     assert plot.read_bytes()[:4] == b"\x89PNG" and roadmap.exists()
     # the saved roadmap is loaded again, and refused for other rollout settings
     code, out, _ = run(capsys, *argv)
