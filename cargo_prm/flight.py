@@ -71,7 +71,7 @@ class TelemetryLog:
             return  # no position fix yet
         self.rows.append(row)
         if self._file is not None:
-            self._writer.writerow({k: row[k] for k in LOG_FIELDS})
+            self._writer.writerow({k: ("" if row[k] != row[k] else row[k]) for k in LOG_FIELDS})
             self._file.flush()
 
     def close(self) -> None:
@@ -123,7 +123,8 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         refusals = link.arm_and_takeoff(takeoff)
         link.start_mission()
         arm_s = time.monotonic() - t_arm
-        show = _progress_line(mission, ardupilot) if opts.progress else None
+        show = _progress_line(mission, ardupilot, lambda: link.swing_reported) \
+            if opts.progress else None
         t1 = time.monotonic()
         v1 = link.vehicle_time()
         try:
@@ -151,7 +152,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         "completion": state["completion"],
         "distance_m": float(np.linalg.norm(np.diff(flown, axis=0), axis=1).sum())
         if len(flown) > 1 else 0.0,
-        "max_swing_deg": float(state["swing_max"]),
+        "max_swing_deg": float(state["swing_max"]) if link.swing_reported else None,
         "failsafe": state.get("failsafe"),
     })
     if plot_path is not None:
@@ -171,7 +172,7 @@ SUMMARY_ROWS = [  # key, label, format
     ("flight_wall_s", "flight (wall clock)", "{:.1f} s"),
     ("flight_vehicle_s", "flight (vehicle clock)", "{:.1f} s"),
     ("distance_m", "distance flown", "{:.1f} m"),
-    ("max_swing_deg", "largest load swing", "{:.2f} deg"),
+    ("max_swing_deg", "largest load swing", "{:.2f} deg"),  # None: not reported
     ("swing_violations", "swing bound violations", "{}"),
     ("failsafe", "failsafe", "{}"),
     ("streams", "telemetry requested by", "{}"),
@@ -186,7 +187,10 @@ def format_summary(summary: dict) -> str:
         if key not in summary:
             continue
         value = summary[key]
-        text = "none" if value is None else fmt.format(value)
+        if value is None:
+            text = "not reported by the vehicle" if key == "max_swing_deg" else "none"
+        else:
+            text = fmt.format(value)
         lines.append(f"{label:<{width}}  {text}")
     return "\n".join(lines)
 
@@ -215,7 +219,7 @@ def _interrupt(link, action: str, modes: dict) -> str:
             "ArduPilot: FS_GCS_ENABLE). Use --on-interrupt rtl or land to bring it back")
 
 
-def _progress_line(mission: Mission, ardupilot: bool):
+def _progress_line(mission: Mission, ardupilot: bool, link_swing=lambda: True):
     enu_plan = mission.to_enu()
     home = mission.home
     shown = [0.0]
@@ -235,7 +239,7 @@ def _progress_line(mission: Mission, ardupilot: bool):
         bar = "#" * int(20 * done / max(len(mission.items), 1))
         sys.stderr.write(f"\r[{bar:<20}] item {min(cur + 1, len(mission.items))}/"
                          f"{len(mission.items)}  next {dist:7.1f} m  alt {row['alt_rel']:6.1f} m  "
-                         f"swing {state.get('swing', 0.0):4.1f} deg  ")
+                         + (f"swing {state['swing']:4.1f} deg  " if link_swing() else ""))
         sys.stderr.flush()
 
     return show

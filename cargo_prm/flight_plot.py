@@ -151,19 +151,20 @@ def flight_figure(mission: Mission, flown: np.ndarray, log: list[dict],
     side.legend(ncol=3, **BELOW)
 
     # ---- swing over time
-    max_swing = 0.0
+    max_swing = None  # a vehicle without a load sensor (ArduCopter) reports no swing: NaN rows
     if log:
         t = (np.array([r["time_boot_ms"] for r in log], dtype=float) - log[0]["time_boot_ms"]) / 1e3
         sw = np.array([r.get("swing_deg", 0.0) for r in log], dtype=float)
-        max_swing = float(sw.max()) if sw.size else 0.0
-        swing.plot(t, sw, color="tab:orange", label="load swing")
+        max_swing = float(np.nanmax(sw)) if np.isfinite(sw).any() else None
+        swing.plot(t, sw, color="tab:orange", label="load swing" if max_swing is not None
+                   else "load swing (not reported by the vehicle)")
         over = sw > swing_bound_deg
         if over.any():
             swing.fill_between(t, swing_bound_deg, sw, where=over, color="tab:red", alpha=0.3,
                                label="over the bound")
     swing.axhline(swing_bound_deg, color="k", ls="--", lw=0.8, label=f"bound {swing_bound_deg:g}"
                   " deg")
-    swing.set_ylim(0, max(swing_bound_deg, max_swing) * 1.15)
+    swing.set_ylim(0, max(swing_bound_deg, max_swing or 0.0) * 1.15)
     swing.set_xlabel("simulated time since the first telemetry [s]")
     swing.set_ylabel("swing [deg]")
     swing.legend(ncol=3, **BELOW)
@@ -171,5 +172,6 @@ def flight_figure(mission: Mission, flown: np.ndarray, log: list[dict],
     flown_m = float(np.linalg.norm(np.diff(flown, axis=0), axis=1).sum()) if len(flown) > 1 \
         else 0.0
     fig.suptitle(title or f"{mission.name}: {len(mission.items)} items, {flown_m:.0f} m flown, "
-                          f"largest swing {max_swing:.1f} deg", fontsize=11, y=0.93)
+                          + (f"largest swing {max_swing:.1f} deg" if max_swing is not None
+                             else "swing not reported"), fontsize=11, y=0.93)
     return fig

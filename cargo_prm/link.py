@@ -138,8 +138,9 @@ class Link:
         self._heard = time.monotonic()
         self.armed = False
         self.mode: int | None = None
-        self.swing = 0.0
+        self.swing = 0.0  # degrees, the load's swing where the vehicle reports it (our SITL)
         self.swing_max = 0.0
+        self.swing_reported = False
         self.landed_state: int | None = None
         self.sensors: tuple[int, int] | None = None  # SYS_STATUS (present, health)
         self.position_sink = None  # called with a row dict for each GLOBAL_POSITION_INT
@@ -263,11 +264,13 @@ class Link:
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state = msg.landed_state
         elif kind == "NAMED_VALUE_FLOAT" and msg.name.rstrip("\x00") == "SWING":
+            self.swing_reported = True
             self.swing = float(msg.value)
             self.swing_max = max(self.swing_max, self.swing)
         elif kind == "GLOBAL_POSITION_INT":
             row = {"time_boot_ms": msg.time_boot_ms, "lat": msg.lat / 1e7, "lon": msg.lon / 1e7,
-                   "alt_rel": msg.relative_alt / 1000.0, "swing_deg": self.swing}
+                   "alt_rel": msg.relative_alt / 1000.0,
+                   "swing_deg": self.swing if self.swing_reported else float("nan")}
             self.last_position = row
             if self.position_sink is not None:
                 self.position_sink(row)

@@ -184,7 +184,7 @@ def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(mission, ardupilot):
+    def interrupt_when_up(mission, ardupilot, link_swing=None):
         def show(state, row):
             if row["alt_rel"] > 5.0:
                 raise KeyboardInterrupt

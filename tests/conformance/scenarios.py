@@ -150,7 +150,7 @@ def _fly(v: Vehicle, workdir: Path, url: str | None = None) -> dict:
                                      "disarmed after the last item started"), summary
     rows = log.read_text().splitlines()
     assert rows[0] == "time_boot_ms,lat,lon,alt_rel,swing_deg" and len(rows) > 20
-    last = [float(x) for x in rows[-1].split(",")]
+    last = [float(x) if x else float("nan") for x in rows[-1].split(",")]
     goal = mission.items[-1]
     import pymap3d
 
