@@ -224,3 +224,26 @@ def test_sitl_prints_its_events_and_help_gives_units_and_defaults(capsys):
         assert flat.count("(default") >= len(words)
     _, out, _ = run(capsys, "sitl", "--help")
     assert "wall-clock seconds without a ground-station heartbeat" in " ".join(out.split())
+
+
+def test_a_dropped_link_is_one_error_naming_the_url():
+    from cargo_prm.link import LinkConfig, LinkError
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    link = Link(f"tcp:127.0.0.1:{port}", LinkConfig(silence_timeout=2.0))
+    try:
+        link.wait_heartbeat()
+        stop.set()  # the vehicle goes away
+        thread.join(timeout=5)
+        ap.conn.close()
+        t0 = time.monotonic()
+        with pytest.raises(LinkError, match=f"tcp:127.0.0.1:{port}"):
+            while time.monotonic() - t0 < 10:
+                link.recv("HEARTBEAT", 0.5)
+        assert time.monotonic() - t0 < 5
+    finally:
+        link.conn.close()

@@ -127,3 +127,17 @@ def test_signing_key_files(tmp_path):
     for bad in (tmp_path / "short", tmp_path / "missing"):
         with pytest.raises(InputError):
             read_signing_key(bad)
+
+
+def test_sitl_command_takes_a_signing_key(tmp_path, capsys):
+    from tests.cli_helpers import one_line, run
+
+    bad = tmp_path / "bad.key"
+    bad.write_text("not a key")
+    code, _, err = run(capsys, "sitl", "--signing-key", str(bad), "--duration", "1")
+    assert code == 2 and "64 hex digits" in one_line(err)
+    good = tmp_path / "good.key"
+    good.write_text(os.urandom(32).hex())
+    code, out, err = run(capsys, "sitl", "--signing-key", str(good), "--duration", "0.5",
+                         "--listen", f"tcpin:127.0.0.1:{free_port()}")
+    assert code == 0 and "signed" in out, err
