@@ -27,3 +27,9 @@ class NoPathError(CargoPrmError):
     """The query is well formed but the roadmap holds no path between start and goal."""
 
     exit_code = 1
+
+
+class LinkError(CargoPrmError):
+    """The vehicle did not answer as the protocol requires (time-out, refusal, silence)."""
+
+    exit_code = 1

@@ -34,12 +34,14 @@ from dataclasses import dataclass, field
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from cargo_prm.errors import CargoPrmError, InputError  # noqa: E402
-from cargo_prm.missions.mavlink import MAX_ITEMS, items_match  # noqa: E402
+from cargo_prm.errors import InputError, LinkError  # noqa: E402
+from cargo_prm.link_flight import COPTER_MODES, FlightControl  # noqa: E402
+from cargo_prm.link_missions import MissionTransfer  # noqa: E402
+
+__all__ = ["COPTER_MODES", "Link", "LinkConfig", "LinkError", "check_url", "read_signing_key"]
 
 URL_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/",
                 "COM")
-COPTER_MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
 
 # Telemetry the client needs, in Hz of the vehicle's clock (message id: rate).
 STREAMS = {
@@ -51,12 +53,6 @@ STREAMS = {
 }
 OPTIONAL_STREAMS = {251: 5.0}  # NAMED_VALUE_FLOAT (our SITL's load swing); others lack it
 PREARM_BIT = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
-
-
-class LinkError(CargoPrmError):
-    """The vehicle did not answer as the protocol requires (time-out, refusal, silence)."""
-
-    exit_code = 1
 
 
 @dataclass
@@ -104,7 +100,7 @@ def read_signing_key(path) -> bytes:
                      "make one with: python -c \"import secrets; print(secrets.token_hex(32))\"")
 
 
-class Link:
+class Link(MissionTransfer, FlightControl):
     """A connection to one vehicle (system id learnt from its first heartbeat)."""
 
     def __init__(self, url: str, config: LinkConfig | None = None,
@@ -387,302 +383,6 @@ class Link:
         said = self.last_text(("PreArm", "Arm"))
         raise LinkError(f"the vehicle was not ready to arm within {self.config.ready_window:g} s "
                         f"of its clock" + (f" ({said})" if said else ""))
-
-    # ----------------------------------------------------------------- missions
-    def upload_mission(self, items: list[dict], mission_type: int = 0, verify: bool = True):
-        """Upload MISSION_ITEM_INT field dicts (seq in order); then download and compare.
-
-        NO_SPACE and DENIED (a vehicle not ready for missions yet) are retried with back-off
-        within ``ready_window`` vehicle seconds; other refusals are final."""
-        m = self.mavutil.mavlink
-        count = len(items)
-        if count > MAX_ITEMS:
-            raise InputError(f"the mission has {count} items; MAVLink missions hold at most "
-                             f"{MAX_ITEMS}")
-        timeout = self.config.timeout + self.config.per_item
-        end = self.vehicle_time() + self.config.ready_window
-        backoff, silent = self.config.backoff_min, 0
-        while True:
-            self.mav.mission_count_send(self.target_system, self.target_component, count,
-                                        mission_type)
-            result = self._serve_items(items, mission_type, timeout)
-            if result == m.MAV_MISSION_ACCEPTED:
-                break
-            if result in (m.MAV_MISSION_NO_SPACE, m.MAV_MISSION_DENIED):
-                if self.vehicle_time() + backoff > end:
-                    said = self.last_text()
-                    raise LinkError(f"the vehicle refused the mission of {count} items for "
-                                    f"{self.config.ready_window:g} s of its clock "
-                                    f"(MAV_MISSION_RESULT {result}"
-                                    + (f", {said!r})" if said else ")"))
-                self.wait_vehicle(backoff)
-                backoff = min(2 * backoff, self.config.backoff_max)
-                continue
-            if result in (None, m.MAV_MISSION_OPERATION_CANCELLED, m.MAV_MISSION_ERROR):
-                silent += 1  # a transfer lost on the way (the vehicle timed out): again
-                if silent > self.config.retries:
-                    raise LinkError("mission upload did not complete")
-                continue
-            raise LinkError(f"the vehicle refused the mission (MAV_MISSION_RESULT {result})")
-        if mission_type == 0:
-            self.uploaded_count = count
-        if verify:
-            back = self.download_mission(mission_type)
-            home_item = self.ardupilot and mission_type == 0
-            problem = items_match(items, back, home_item=home_item)
-            if problem:
-                raise LinkError(f"the mission read back from the vehicle differs from the "
-                                f"upload: {problem}")
-
-    def upload_fence(self, fence) -> bool:
-        """Upload a Geofence as the fence list where the vehicle supports fences (False where
-        it does not); see :mod:`cargo_prm.missions.fence_items`."""
-        from cargo_prm.missions.fence_items import upload_fence
-
-        return upload_fence(self, fence)
-
-    def _serve_items(self, items, mission_type, timeout):
-        """Answer item requests until the vehicle's MISSION_ACK. When the vehicle falls silent
-        after the last item (its ACK lost), send that item again, up to ``retries`` times;
-        returns None if it stays silent."""
-        last_sent, silent = None, 0
-        while True:
-            msg = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout)
-            if msg is None:
-                if last_sent != len(items) - 1 or silent >= self.config.retries:
-                    return None
-                silent += 1
-                self._send_item(items, last_sent, mission_type)
-                continue
-            if getattr(msg, "mission_type", 0) != mission_type:
-                continue
-            if msg.get_type() == "MISSION_ACK":
-                if msg.type == self.mavutil.mavlink.MAV_MISSION_INVALID_SEQUENCE:
-                    continue  # a late or repeated item (lossy link); the transfer goes on
-                return msg.type
-            if not 0 <= msg.seq < len(items):
-                continue
-            self._send_item(items, msg.seq, mission_type)
-            last_sent = msg.seq
-
-    def _send_item(self, items, seq, mission_type) -> None:
-        it = items[seq]
-        self.mav.mission_item_int_send(
-            self.target_system, self.target_component, seq, it["frame"], it["command"],
-            it.get("current", 0), it.get("autocontinue", 1), *it["params"], it["x"], it["y"],
-            it["z"], mission_type)
-
-    def download_mission(self, mission_type: int = 0) -> list[dict]:
-        m = self.mavutil.mavlink
-        count = None
-        for _ in range(self.config.retries + 1):
-            self.mav.mission_request_list_send(self.target_system, self.target_component,
-                                               mission_type)
-            msg = self.recv("MISSION_COUNT", self.answer_timeout)
-            if msg is not None:
-                count = msg.count
-                break
-        if count is None:
-            raise LinkError("the vehicle did not answer MISSION_REQUEST_LIST")
-        items: list[dict] = []
-        timeout = self.answer_timeout + self.config.per_item
-        while len(items) < count:
-            for _ in range(self.config.retries + 1):
-                self.mav.mission_request_int_send(self.target_system, self.target_component,
-                                                  len(items), mission_type)
-                msg = self._item_answer(len(items), mission_type, timeout)
-                if msg is not None:
-                    items.append({"seq": msg.seq, "frame": msg.frame, "command": msg.command,
-                                  "params": (msg.param1, msg.param2, msg.param3, msg.param4),
-                                  "x": msg.x, "y": msg.y, "z": msg.z})
-                    break
-            else:
-                raise LinkError(f"mission download stalled at item {len(items)} of {count}")
-        self.mav.mission_ack_send(self.target_system, self.target_component,
-                                  m.MAV_MISSION_ACCEPTED, mission_type)
-        return items
-
-    def _item_answer(self, seq: int, mission_type: int, timeout: float):
-        """The MISSION_ITEM_INT for ``seq`` within ``timeout``; late duplicates of earlier
-        items (a lossy link) are skipped without giving up the wait."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            msg = self.recv("MISSION_ITEM_INT", deadline - time.monotonic())
-            if msg is not None and msg.seq == seq and \
-                    getattr(msg, "mission_type", 0) == mission_type:
-                return msg
-        return None
-
-    # ----------------------------------------------------------------- flight
-    def set_mode(self, custom_mode: int, window: float = 0.0) -> None:
-        """DO_SET_MODE (custom mode number); refusals retried with back-off for ``window``
-        vehicle seconds (a mode may need the position estimate first)."""
-        m = self.mavutil.mavlink
-        end = self.vehicle_time() + window
-        backoff = self.config.backoff_min
-        while True:
-            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                  custom_mode)
-            if result == m.MAV_RESULT_ACCEPTED:
-                return
-            if self.vehicle_time() + backoff > end:
-                said = self.last_text()
-                raise LinkError(f"the vehicle refused mode {custom_mode} (MAV_RESULT {result}"
-                                + (f", {said!r})" if said else ")"))
-            self.wait_vehicle(backoff)
-            backoff = min(2 * backoff, self.config.backoff_max)
-
-    def arm(self, window: float | None = None) -> int:
-        """Arm, retrying refusals (pre-arm checks) with back-off within ``window`` vehicle
-        seconds (default ``arm_window``). Returns the number of refusals."""
-        m = self.mavutil.mavlink
-        window = self.config.arm_window if window is None else window
-        end = self.vehicle_time() + window
-        backoff, refusals = self.config.backoff_min, 0
-        while True:
-            result = self.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            if result == m.MAV_RESULT_ACCEPTED:
-                self.armed = True
-                return refusals
-            refusals += 1
-            if self.vehicle_time() + backoff > end:
-                said = self.last_text(("PreArm", "Arm"))
-                raise LinkError(f"the vehicle refused to arm {refusals} times in {window:g} s "
-                                f"of its clock (MAV_RESULT {result}"
-                                + (f", last: {said!r})" if said else ")"))
-            self.wait_vehicle(backoff)
-            backoff = min(2 * backoff, self.config.backoff_max)
-
-    def takeoff(self, altitude: float) -> None:
-        """MAV_CMD_NAV_TAKEOFF to ``altitude`` metres above home (GUIDED, armed)."""
-        m = self.mavutil.mavlink
-        result = self.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
-        if result != m.MAV_RESULT_ACCEPTED:
-            said = self.last_text()
-            raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result}"
-                            + (f", {said!r})" if said else ")"))
-
-    def wait_airborne(self, climb: float = 1.0, window: float | None = None) -> bool:
-        """Until the vehicle is ``climb`` metres above home (True) or has disarmed / the
-        ``window`` (vehicle seconds, default ``takeoff_window``) is over (False)."""
-        end = self.vehicle_time() + (self.config.takeoff_window if window is None else window)
-        while self.vehicle_time() < end:
-            pos = self.last_position
-            if pos is not None and pos["alt_rel"] >= climb:
-                return True
-            if not self.armed:
-                return False
-            self.recv(("GLOBAL_POSITION_INT", "HEARTBEAT"), 0.2)
-        return False
-
-    def arm_and_takeoff(self, altitude: float, attempts: int = 3) -> int:
-        """GUIDED, arm (with back-off), take off at once and see the vehicle climb before its
-        auto-disarm; a vehicle that disarmed on the ground is armed again (``attempts``).
-        Returns the number of arming refusals."""
-        refusals = 0
-        for attempt in range(attempts):
-            if self.ardupilot:
-                self.set_mode(COPTER_MODES["GUIDED"], window=self.config.arm_window)
-            refusals += self.arm()
-            try:
-                self.takeoff(altitude)
-            except LinkError:
-                self.recv("HEARTBEAT", 1.0)
-                if self.armed or attempt == attempts - 1:
-                    raise
-                continue  # it disarmed itself before the take-off arrived: again
-            if self.wait_airborne(min(1.0, altitude / 2)):
-                return refusals
-        raise LinkError(f"the vehicle did not leave the ground after {attempts} take-offs"
-                        + (f" ({self.last_text()!r})" if self.last_text() else ""))
-
-    def start_mission(self) -> None:
-        """ArduPilot: mode AUTO. Others (PX4 and PX4-like): DO_SET_MODE with main mode AUTO (4),
-        sub mode MISSION (4), falling back to MAV_CMD_MISSION_START."""
-        m = self.mavutil.mavlink
-        if self.ardupilot:
-            self.set_mode(COPTER_MODES["AUTO"])
-            return
-        try:
-            result = self.command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4,
-                                  retries=2)
-        except LinkError:
-            result = None
-        if result != m.MAV_RESULT_ACCEPTED:
-            result = self.command(m.MAV_CMD_MISSION_START, 0, 0)
-        if result != m.MAV_RESULT_ACCEPTED:
-            raise LinkError(f"the vehicle refused to start the mission (MAV_RESULT {result})")
-
-    def monitor(self, timeout: float, on_update=None, last_seq: int | None = None) -> dict:
-        """Follow the flight until the mission is complete and the vehicle has landed.
-
-        Complete: MISSION_ITEM_REACHED for ``last_seq``, MISSION_CURRENT in
-        MISSION_STATE_COMPLETE, or the vehicle on the ground (EXTENDED_SYS_STATE) or disarmed
-        after the last item started. A vehicle that never sends EXTENDED_SYS_STATE is taken as
-        done when complete (``landed`` is then None). ``timeout`` is in wall seconds. Returns a
-        summary; ``on_update(state, row)`` is called for every position report. ``last_seq``
-        defaults to the last item of the mission uploaded on this link."""
-        m = self.mavutil.mavlink
-        if last_seq is None and self.uploaded_count:
-            last_seq = self.uploaded_count - 1
-        deadline = time.monotonic() + timeout
-        state = {"reached": [], "swing_max": 0.0, "landed": False, "complete": False,
-                 "log": [], "texts": [], "completion": None}
-        seen_texts = len(self.texts)
-        while time.monotonic() < deadline:
-            msg = self.recv(["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
-                             "EXTENDED_SYS_STATE", "STATUSTEXT", "HEARTBEAT"], 1.0)
-            state["swing"], state["swing_max"] = self.swing, self.swing_max
-            if msg is None:
-                continue
-            kind = msg.get_type()
-            if kind == "GLOBAL_POSITION_INT":
-                row = dict(self.last_position)
-                state["log"].append(row)
-                if row["alt_rel"] > 1.0:
-                    state["airborne"] = True
-                if on_update:
-                    on_update(state, row)
-            elif kind == "MISSION_ITEM_REACHED":
-                if msg.seq not in state["reached"]:
-                    state["reached"].append(msg.seq)
-                if last_seq is not None and msg.seq >= last_seq:
-                    state["complete"], state["completion"] = True, "last item reached"
-            elif kind == "MISSION_CURRENT":
-                state["current"] = msg.seq
-                if last_seq is not None and msg.seq >= last_seq:
-                    state["last_started"] = True
-                if getattr(msg, "mission_state", 0) == m.MISSION_STATE_COMPLETE:
-                    state["complete"] = True
-                    state["completion"] = state["completion"] or "the vehicle says complete"
-            elif kind == "EXTENDED_SYS_STATE":
-                state["landed"] = msg.landed_state == m.MAV_LANDED_STATE_ON_GROUND
-                state["landed_known"] = True
-                if not state["landed"]:
-                    state["airborne"] = True
-            elif kind == "STATUSTEXT":
-                state["texts"] = list(self.texts)[seen_texts:]
-                if "Failsafe" in msg.text:
-                    state["failsafe"] = msg.text
-                if "Crash" in msg.text:
-                    raise LinkError(f"the vehicle reports: {msg.text}")
-            down = state.get("airborne") and (state["landed"] or not self.armed)
-            if down and state.get("failsafe") and not state["complete"]:
-                raise LinkError(f"the vehicle abandoned the mission ({state['failsafe']}) and "
-                                "has landed; check the link to the ground station")
-            if down and state.get("last_started") and not state["complete"]:
-                state["complete"] = True
-                state["completion"] = ("landed after the last item started"
-                                       if state["landed"] else
-                                       "disarmed after the last item started")
-            if state["complete"] and state.get("airborne") and not self.armed:
-                state["landed"] = True  # a multicopter disarms only on the ground
-            if state["complete"] and (state["landed"] or not state.get("landed_known")):
-                if not state.get("landed_known"):
-                    state["landed"] = None
-                return state
-        said = f" (last message from the vehicle: {self.texts[-1]})" if self.texts else ""
-        raise LinkError(f"the mission did not finish within {timeout:g} s{said}")
 
 
 def _signing_now() -> int:
