@@ -99,9 +99,9 @@ def arming(v: Vehicle, workdir: Path) -> dict:
     link = connect(v)
     m = link.mavutil.mavlink
     try:
-        link.request_streams()
-        early = link.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        early = link.command(m.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # at once, still booting
         assert early == m.MAV_RESULT_FAILED, f"armed at boot (MAV_RESULT {early})"
+        link.request_streams()
         wait_for(link, lambda: link.last_text(("PreArm", "Arm")) is not None, 5.0,
                  "a PreArm/Arm text")
         link.wait_ready()
