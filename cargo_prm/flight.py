@@ -214,9 +214,31 @@ def _interrupt(link, action: str, modes: dict) -> str:
     except (CargoPrmError, OSError) as exc:
         return (f"interrupted, and the {action.upper()} command failed ({exc}); the vehicle is "
                 "still flying in AUTO: take over with another ground station")
-    return ("interrupted: the vehicle is still flying in AUTO and will finish the mission on "
-            "its own; without our heartbeats its GCS failsafe acts if enabled (ours: RTL; "
-            "ArduPilot: FS_GCS_ENABLE). Use --on-interrupt rtl or land to bring it back")
+    return "interrupted: the vehicle is still flying in AUTO; " + _failsafe_says(link) + \
+        "; use --on-interrupt rtl or land to bring it back"
+
+
+GCS_FAILSAFE = {  # ArduCopter's FS_GCS_ENABLE values
+    0: None, 1: "returns to launch", 2: "carries on with its mission",
+    3: "returns to launch (SmartRTL)", 4: "returns to launch (SmartRTL) or lands",
+    5: "lands where it is", 6: "lands by its mission's landing sequence or returns to launch",
+    7: "brakes or lands",
+}
+
+
+def _failsafe_says(link) -> str:
+    """What the vehicle will do without our heartbeats, from its FS_GCS_* parameters."""
+    enable = link.read_param("FS_GCS_ENABLE")
+    if enable is None:
+        return ("it will finish the mission on its own unless its ground-station failsafe acts "
+                "(its parameters did not answer)")
+    what = GCS_FAILSAFE.get(int(enable), f"does failsafe action {int(enable)}")
+    if what is None:
+        return ("its ground-station failsafe is off (FS_GCS_ENABLE 0): it will finish the "
+                "mission on its own")
+    after = link.read_param("FS_GCS_TIMEOUT")
+    when = f"{after:g} s" if after is not None else "a few seconds"
+    return f"without our heartbeats, after {when} its ground-station failsafe {what}"
 
 
 def _progress_line(mission: Mission, ardupilot: bool, link_swing=lambda: True):

@@ -337,6 +337,20 @@ class Link(MissionTransfer, FlightControl):
         raise LinkError(f"command {command} got no acknowledgement from the vehicle on "
                         f"{self.url}")
 
+    def read_param(self, name: str, timeout: float | None = None) -> float | None:
+        """The vehicle's parameter ``name`` (PARAM_REQUEST_READ), or None if it does not answer
+        within ``timeout`` wall seconds (default: two answer time-outs)."""
+        wait = 2 * self.answer_timeout if timeout is None else timeout
+        for _ in range(2):
+            self.mav.param_request_read_send(self.target_system, self.target_component,
+                                             name.encode(), -1)
+            deadline = time.monotonic() + wait / 2
+            while time.monotonic() < deadline:
+                msg = self.recv("PARAM_VALUE", deadline - time.monotonic())
+                if msg is not None and msg.param_id.rstrip("\x00") == name:
+                    return float(msg.param_value)
+        return None
+
     # ----------------------------------------------------------------- telemetry
     def request_streams(self, streams: dict | None = None) -> str:
         """Ask for each message at its rate with SET_MESSAGE_INTERVAL; where the vehicle refuses

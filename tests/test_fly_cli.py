@@ -208,6 +208,37 @@ def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     assert not (tmp_path / "f.png").exists()
 
 
+def test_ctrl_c_says_what_the_vehicle_will_do(tmp_path, monkeypatch):
+    """--on-interrupt leave: the vehicle flies on; the message reads its failsafe parameters."""
+    import cargo_prm.flight as flight
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0,
+                                                         gcs_timeout_s=3.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+
+    def interrupt_when_up(mission, ardupilot, link_swing=None):
+        def show(state, row):
+            if row["alt_rel"] > 5.0:
+                raise KeyboardInterrupt
+        return show
+
+    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
+    try:
+        with pytest.raises(flight.Interrupted, match="still flying in AUTO; without our "
+                           "heartbeats, after 3 s its ground-station failsafe returns to launch"):
+            flight.fly_mission(f"tcp:127.0.0.1:{port}", mission, None, None,
+                               options=flight.FlightOptions(on_interrupt="leave"))
+        assert ap.vehicle.mode == 3 and ap.vehicle.armed  # left flying its mission
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+
+
 def test_sitl_prints_its_events_and_help_gives_units_and_defaults(capsys):
     ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=HOME, echo=True))
     try:
