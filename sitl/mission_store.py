@@ -222,10 +222,13 @@ def _to_item(msg, mtype: int) -> tuple[Item | None, int | None]:
 def ardupilot_storage(item: Item) -> Item:
     """A mission item as ArduPilot Copter stores it: the altitude in whole centimetres
     (truncated), a waypoint's hold and a loiter's time in whole seconds, a waypoint's params
-    2-4 dropped (Copter uses WPNAV_RADIUS, not a per-item acceptance radius)."""
+    2-4 dropped (Copter uses WPNAV_RADIUS, not a per-item acceptance radius), a
+    RETURN_TO_LAUNCH in frame 0 without coordinates."""
     p = list(item.params)
     if item.command in (16, 19):
         p[0] = float(math.trunc(p[0])) if p[0] == p[0] else 0.0
     if item.command == 16:
         p[1:] = [0.0, 0.0, 0.0]
+    if item.command == 20:  # RETURN_TO_LAUNCH has no position: read back in frame 0
+        return replace(item, frame=0, x=0, y=0, z=0.0, params=(0.0, 0.0, 0.0, 0.0))
     return replace(item, z=math.trunc(item.z * 100) / 100, params=tuple(p))

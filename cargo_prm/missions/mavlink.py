@@ -56,6 +56,10 @@ ALT_STEP = 0.01  # m: ArduPilot stores altitudes as whole centimetres (truncated
 HOLD_STEP = 1.0  # s: ArduPilot stores a waypoint's hold / a loiter's time as whole seconds
 HOLD_COMMANDS = {16, 19}  # NAV_WAYPOINT, NAV_LOITER_TIME: param1 is a time
 EQUIVALENT_FRAMES = {5: 0, 6: 3, 11: 10}  # the deprecated _INT frames mean the same
+# Commands without a position: frame and coordinates unused (ArduPilot reads an RTL back in
+# frame 0): NAV_RETURN_TO_LAUNCH, NAV_DELAY, CONDITION_DELAY/CHANGE_ALT/DISTANCE/YAW, DO_JUMP,
+# DO_CHANGE_SPEED, DO_SET_RELAY, DO_REPEAT_RELAY, DO_SET_SERVO, DO_REPEAT_SERVO
+POSITIONLESS = {20, 93, 112, 113, 114, 115, 177, 178, 181, 182, 183, 184}
 
 
 def items_match(sent: list[dict], back: list[dict], home_item: bool = False) -> str | None:
@@ -66,15 +70,18 @@ def items_match(sent: list[dict], back: list[dict], home_item: bool = False) -> 
     command and frame exactly (_INT frame twins equal), latitude and longitude exactly (both
     are integers of 1e-7 degrees on the wire), the altitude to the vehicle's storage precision
     (whole centimetres, truncated: within ``ALT_STEP``), a waypoint's hold or a loiter's time
-    to whole seconds (``HOLD_STEP``). Other params are not compared: autopilots normalise the
-    ones they do not use (ArduPilot reads a LAND's param4 back as 1, drops a Copter waypoint's
-    acceptance radius). Returns None when they match, else what differs."""
+    to whole seconds (``HOLD_STEP``); frame and position not for commands that have none
+    (``POSITIONLESS``, e.g. RETURN_TO_LAUNCH). Other params are not compared: autopilots
+    normalise the ones they do not use (ArduPilot reads a LAND's param4 back as 1, drops a
+    Copter waypoint's acceptance radius). Returns None when they match, else what differs."""
     if len(back) != len(sent):
         return f"{len(back)} items read back, {len(sent)} sent"
     for a, b in list(zip(sent, back, strict=True))[1 if home_item else 0:]:
         seq = a.get("seq", sent.index(a))
         if a["command"] != b["command"]:
             return f"item {seq}: command {b['command']}, sent {a['command']}"
+        if a["command"] in POSITIONLESS:
+            continue
         if EQUIVALENT_FRAMES.get(a["frame"], a["frame"]) != \
                 EQUIVALENT_FRAMES.get(b["frame"], b["frame"]):
             return f"item {seq}: frame {b['frame']}, sent {a['frame']}"

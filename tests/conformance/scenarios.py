@@ -21,14 +21,14 @@ from tests.conformance.vehicles import Vehicle
 MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
 
 
-def mission_for(home):
+def mission_for(home, finish: str = "land"):
     """Take-off to 10 m, two waypoints at 12.3456 m (a centimetre-storage check), a 2.5 s hold
     (whole seconds on ArduPilot), land 50 m east of home: along the street of downtown's
     default start, free of buildings."""
     from cargo_prm.missions import mission_from_enu_path
 
     path = np.array([[0.0, 0.0, 10.0], [30.0, 0.0, 12.3456], [50.0, 0.0, 12.3456]])
-    return mission_from_enu_path(path, home, hold_s=2.5)
+    return mission_from_enu_path(path, home, hold_s=2.5, finish=finish)
 
 
 def connect(v: Vehicle, url: str | None = None, **kw):
@@ -139,10 +139,10 @@ def guided_takeoff(v: Vehicle, workdir: Path) -> dict:
         link.conn.close()
 
 
-def _fly(v: Vehicle, workdir: Path, url: str | None = None) -> dict:
+def _fly(v: Vehicle, workdir: Path, url: str | None = None, finish: str = "land") -> dict:
     from cargo_prm.flight import fly_mission
 
-    mission = mission_for(v.home)
+    mission = mission_for(v.home, finish)
     log, plot = workdir / "telemetry.csv", workdir / "flight.png"
     summary = fly_mission(url or v.url, mission, log, plot, timeout=240.0, progress=False)
     assert summary["completion"] in ("last item reached", "the vehicle says complete",
@@ -151,7 +151,7 @@ def _fly(v: Vehicle, workdir: Path, url: str | None = None) -> dict:
     rows = log.read_text().splitlines()
     assert rows[0] == "time_boot_ms,lat,lon,alt_rel,swing_deg" and len(rows) > 20
     last = [float(x) if x else float("nan") for x in rows[-1].split(",")]
-    goal = mission.items[-1]
+    goal = mission.items[-1] if finish == "land" else mission.home
     import pymap3d
 
     e, n, _ = pymap3d.geodetic2enu(last[1], last[2], v.home[2], goal.lat, goal.lon, v.home[2])
@@ -164,6 +164,11 @@ def _fly(v: Vehicle, workdir: Path, url: str | None = None) -> dict:
 def auto_to_completion(v: Vehicle, workdir: Path) -> dict:
     """The client's whole flow (``fly_mission``): AUTO to the end, landed at the goal."""
     return _fly(v, workdir)
+
+
+def auto_ending_in_rtl(v: Vehicle, workdir: Path) -> dict:
+    """A mission whose last item is RETURN_TO_LAUNCH: complete once landed back home."""
+    return _fly(v, workdir, finish="rtl")
 
 
 def rtl(v: Vehicle, workdir: Path) -> dict:
@@ -391,7 +396,7 @@ def signed_flight(v: Vehicle, workdir: Path) -> dict:
 
 
 SCENARIOS = {f.__name__: f for f in (upload_verify_download, arming, guided_takeoff,
-                                      auto_to_completion, rtl, lossy_link,
+                                      auto_to_completion, auto_ending_in_rtl, rtl, lossy_link,
                                       mavsdk_ground_station, mavproxy_ground_station,
                                       signed_flight)}
 NEEDS_UDP = {"lossy_link"}
