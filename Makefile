@@ -15,6 +15,10 @@ $(STAMP): pyproject.toml
 		echo "installing libusb-1.0-0 (needed by open3d)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
 	fi
+	@if [ "$$(id -u)" = 0 ] && ! command -v ip >/dev/null; then \
+		echo "installing iproute2 (the ArduCopter conformance tests bring up loopback in a private namespace)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2; \
+	fi
 	@if [ "$$(id -u)" = 0 ] && [ ! -f /usr/share/proj/egm96_15.gtx ]; then \
 		echo "installing proj-data (EGM96 geoid grid)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq proj-data; \
