@@ -139,3 +139,18 @@ def test_a_start_inside_overlapping_buildings_is_refused_as_inside_a_building():
     world = SimpleNamespace(checker=checker, space=checker.space(), scene=scene)
     with pytest.raises(InputError, match="inside a building"):
         _check_endpoint(world, np.array([17.0, 10.0, 15.0]), "start")
+
+
+def test_a_group_too_large_to_search_is_oriented_by_one_vote(monkeypatch):
+    # two identical boxes and a smaller one sharing their corner: every edge is shared, every
+    # face its own patch; with the search capped, the group's signed volume orients it whole
+    import urban.inside
+
+    boxes = [(0, 0, 0, 2, 1, 2), (0, 0, 0, 2, 1, 2), (0, 0, 0, 1, 1, 1)]
+    vertices, faces = _mesh(boxes)
+    points = np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 1.5], [2.5, 0.5, 0.5], [0.5, 0.5, 2.5]])
+    want = [True, True, False, False]
+    assert InsideTest(vertices, faces)(points).tolist() == want  # searched: each box a shell
+    monkeypatch.setattr(urban.inside, "MAX_CYCLES", 1)
+    assert InsideTest(vertices, faces)(points).tolist() == want
+    assert InsideTest(vertices, faces[:, ::-1])(points).tolist() == want  # all inside out
