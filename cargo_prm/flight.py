@@ -71,7 +71,7 @@ class TelemetryLog:
             return  # no position fix yet
         self.rows.append(row)
         if self._file is not None:
-            self._writer.writerow({k: row[k] for k in LOG_FIELDS})
+            self._writer.writerow({k: ("" if row[k] != row[k] else row[k]) for k in LOG_FIELDS})
             self._file.flush()
 
     def close(self) -> None:
@@ -123,7 +123,8 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         refusals = link.arm_and_takeoff(takeoff)
         link.start_mission()
         arm_s = time.monotonic() - t_arm
-        show = _progress_line(mission, ardupilot) if opts.progress else None
+        show = _progress_line(mission, ardupilot, lambda: link.swing_reported) \
+            if opts.progress else None
         t1 = time.monotonic()
         v1 = link.vehicle_time()
         try:
@@ -151,7 +152,7 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         "completion": state["completion"],
         "distance_m": float(np.linalg.norm(np.diff(flown, axis=0), axis=1).sum())
         if len(flown) > 1 else 0.0,
-        "max_swing_deg": float(state["swing_max"]),
+        "max_swing_deg": float(state["swing_max"]) if link.swing_reported else None,
         "failsafe": state.get("failsafe"),
     })
     if plot_path is not None:
@@ -171,7 +172,7 @@ SUMMARY_ROWS = [  # key, label, format
     ("flight_wall_s", "flight (wall clock)", "{:.1f} s"),
     ("flight_vehicle_s", "flight (vehicle clock)", "{:.1f} s"),
     ("distance_m", "distance flown", "{:.1f} m"),
-    ("max_swing_deg", "largest load swing", "{:.2f} deg"),
+    ("max_swing_deg", "largest load swing", "{:.2f} deg"),  # None: not reported
     ("swing_violations", "swing bound violations", "{}"),
     ("failsafe", "failsafe", "{}"),
     ("streams", "telemetry requested by", "{}"),
@@ -186,7 +187,10 @@ def format_summary(summary: dict) -> str:
         if key not in summary:
             continue
         value = summary[key]
-        text = "none" if value is None else fmt.format(value)
+        if value is None:
+            text = "not reported by the vehicle" if key == "max_swing_deg" else "none"
+        else:
+            text = fmt.format(value)
         lines.append(f"{label:<{width}}  {text}")
     return "\n".join(lines)
 
@@ -210,12 +214,34 @@ def _interrupt(link, action: str, modes: dict) -> str:
     except (CargoPrmError, OSError) as exc:
         return (f"interrupted, and the {action.upper()} command failed ({exc}); the vehicle is "
                 "still flying in AUTO: take over with another ground station")
-    return ("interrupted: the vehicle is still flying in AUTO and will finish the mission on "
-            "its own; without our heartbeats its GCS failsafe acts if enabled (ours: RTL; "
-            "ArduPilot: FS_GCS_ENABLE). Use --on-interrupt rtl or land to bring it back")
+    return "interrupted: the vehicle is still flying in AUTO; " + _failsafe_says(link) + \
+        "; use --on-interrupt rtl or land to bring it back"
 
 
-def _progress_line(mission: Mission, ardupilot: bool):
+GCS_FAILSAFE = {  # ArduCopter's FS_GCS_ENABLE values
+    0: None, 1: "returns to launch", 2: "carries on with its mission",
+    3: "returns to launch (SmartRTL)", 4: "returns to launch (SmartRTL) or lands",
+    5: "lands where it is", 6: "lands by its mission's landing sequence or returns to launch",
+    7: "brakes or lands",
+}
+
+
+def _failsafe_says(link) -> str:
+    """What the vehicle will do without our heartbeats, from its FS_GCS_* parameters."""
+    enable = link.read_param("FS_GCS_ENABLE")
+    if enable is None:
+        return ("it will finish the mission on its own unless its ground-station failsafe acts "
+                "(its parameters did not answer)")
+    what = GCS_FAILSAFE.get(int(enable), f"does failsafe action {int(enable)}")
+    if what is None:
+        return ("its ground-station failsafe is off (FS_GCS_ENABLE 0): it will finish the "
+                "mission on its own")
+    after = link.read_param("FS_GCS_TIMEOUT")
+    when = f"{after:g} s" if after is not None else "a few seconds"
+    return f"without our heartbeats, after {when} its ground-station failsafe {what}"
+
+
+def _progress_line(mission: Mission, ardupilot: bool, link_swing=lambda: True):
     enu_plan = mission.to_enu()
     home = mission.home
     shown = [0.0]
@@ -235,7 +261,7 @@ def _progress_line(mission: Mission, ardupilot: bool):
         bar = "#" * int(20 * done / max(len(mission.items), 1))
         sys.stderr.write(f"\r[{bar:<20}] item {min(cur + 1, len(mission.items))}/"
                          f"{len(mission.items)}  next {dist:7.1f} m  alt {row['alt_rel']:6.1f} m  "
-                         f"swing {state.get('swing', 0.0):4.1f} deg  ")
+                         + (f"swing {state['swing']:4.1f} deg  " if link_swing() else ""))
         sys.stderr.flush()
 
     return show

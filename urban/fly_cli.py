@@ -19,6 +19,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", type=Path, help="plan through this scene first (with --goal)")
     parser.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
     parser.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
+    parser.add_argument("--land-on", choices=("ground", "roof"), help="when planning: the final "
+                        "descent ends on the ground or the roof below the goal (default ground)")
     parser.add_argument("--log", type=Path, default=Path("telemetry.csv"),
                         help="telemetry CSV, written row by row as it flies (default "
                         "telemetry.csv)")
@@ -62,9 +64,15 @@ def run_fly(args: argparse.Namespace) -> int:
         raise InputError("--send-key needs --signing-key FILE")
     key = read_signing_key(args.signing_key) if args.signing_key is not None else None
     if args.mission is not None:
+        if args.land_on:
+            raise InputError("--land-on is for planning with --scene; a mission file lands "
+                             "where it says")
         mission = read_mission(args.mission)
     else:
-        mission = plan_mission(args.scene, args.start, args.goal)
+        if args.scene is None:
+            raise InputError("--goal plans through a scene: give --scene NAME|FILE")
+        mission = plan_mission(args.scene, args.start, args.goal,
+                               land_on=args.land_on or "ground")
     check_mission(mission)
     options = FlightOptions(timeout=args.timeout, on_interrupt=args.on_interrupt,
                             signing_key=key, setup_signing=args.send_key,
@@ -75,7 +83,7 @@ def run_fly(args: argparse.Namespace) -> int:
     return 0
 
 
-def plan_mission(scene, start, goal, hold: float = 0.0):
+def plan_mission(scene, start, goal, hold: float = 0.0, land_on: str = "ground"):
     """Plan through ``scene`` (default downtown) from ``start`` to ``goal`` (scene ENU metres;
     the scene's default endpoints where not given) and return the mission."""
     import numpy as np
@@ -87,12 +95,13 @@ def plan_mission(scene, start, goal, hold: float = 0.0):
     from urban.world import UrbanWorld
 
     world = UrbanWorld.load(scene)
+    world.scene.geo_frame()  # a mission needs the scene's origin: refused before any work
     if start is None or goal is None:
         default_start, default_goal = world.default_endpoints()
         start = default_start if start is None else start
         goal = default_goal if goal is None else goal
     s, g = np.asarray(start, float), np.asarray(goal, float)
-    ends = check_flown_ends(world.checker, s, g)  # take-off column and descent, before work
+    ends = check_flown_ends(world.checker, s, g, land_on)  # take-off, descent: before work
     roadmap = Roadmap.build(world.space, world.planner, 5000, connection_distance=100.0, seed=0)
     path = query(roadmap, world.planner, s, g, smooth=True)
     return delivery_mission(world, path.waypoints, hold_s=hold, land_z=ends.land_z)
