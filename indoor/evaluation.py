@@ -145,15 +145,19 @@ def _summarise(outcome, time_s, length, no_path) -> dict:
             "mean_time_s": float(time_s[ok].mean()) if ok.any() else None}
 
 
-def _plan_all(roadmap, planner, starts, goals) -> list[np.ndarray | None]:
+def _plan_all(roadmap, planner, starts, goals, label: str, progress=None
+              ) -> list[np.ndarray | None]:
+    from cargo_prm.progress import resolve
     from cargo_prm.query import query
 
     out = []
-    for s, g in zip(starts, goals, strict=True):
-        try:
-            out.append(query(roadmap, planner, s, g).waypoints)
-        except NoPathError:
-            out.append(None)
+    with resolve(progress).task(f"{label} queries", total=len(starts), unit="queries") as task:
+        for s, g in zip(starts, goals, strict=True):
+            try:
+                out.append(query(roadmap, planner, s, g).waypoints)
+            except NoPathError:
+                out.append(None)
+            task.update(1)
     return out
 
 
@@ -200,13 +204,13 @@ def eval_prm(args, progress=None) -> dict:
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
             paths = {"rl-only": [np.stack([s, g]) for s, g in zip(starts, goals, strict=True)],
-                     "prm-sl": _plan_all(sl, world.planner, starts, goals),
-                     "prm-rl": _plan_all(rl, planner, starts, goals)}
+                     "prm-sl": _plan_all(sl, world.planner, starts, goals, "PRM-SL", progress),
+                     "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress)}
             for method, p in paths.items():
                 per_method[method].append(_fly_method(world, policy, p, headings,
                                                       args.seed + mi))
             if map_path.name == "env2.txt" and "table2" not in result:
-                result["table2"] = _table2(world, policy, rl, planner, args.seed)
+                result["table2"] = _table2(world, policy, sl, rl, planner, args.seed)
         figures: dict = {}
         for method, parts in per_method.items():
             figures[method] = _summarise(np.concatenate([p["outcome"] for p in parts]),
@@ -238,8 +242,9 @@ def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:
                            confidence=confidence, seed=seed)
 
 
-def _table2(world, policy, roadmap, planner, seed, runs: int = 100) -> dict:
-    """The DDPG+PRM paper's query (3, 3) -> (23, 23): the agent alone vs along the roadmap."""
+def _table2(world, policy, sl_roadmap, roadmap, planner, seed, runs: int = 100) -> dict:
+    """The DDPG+PRM paper's query (3, 3) -> (23, 23): the agent alone, along the PRM-SL path
+    (the paper's own PRM + DDPG) and along the PRM-RL path, ``runs`` noisy flights each."""
     from cargo_prm.query import query
 
     start, goal = np.array(TABLE2_START), np.array(TABLE2_GOAL)
@@ -247,11 +252,13 @@ def _table2(world, policy, roadmap, planner, seed, runs: int = 100) -> dict:
     headings = rng.uniform(-np.pi, np.pi, runs)
     out: dict = {"map": world.raw.source, "runs": runs, "start": list(TABLE2_START),
                  "goal": list(TABLE2_GOAL)}
-    try:
-        waypoints = query(roadmap, planner, start, goal).waypoints
-    except NoPathError:
-        waypoints = None
-    for method, path in (("rl-only", np.stack([start, goal])), ("prm-rl", waypoints)):
+    paths = {"rl-only": np.stack([start, goal])}
+    for method, rm, pl in (("prm-sl", sl_roadmap, world.planner), ("prm-rl", roadmap, planner)):
+        try:
+            paths[method] = query(rm, pl, start, goal).waypoints
+        except NoPathError:
+            paths[method] = None
+    for method, path in paths.items():
         if path is None:
             out[method] = _summarise(np.zeros(runs, dtype=np.int64), np.zeros(runs),
                                      np.zeros(runs), runs)
@@ -259,7 +266,10 @@ def _table2(world, policy, roadmap, planner, seed, runs: int = 100) -> dict:
         res = fly_paths(world, policy, [path] * runs, np.random.default_rng([seed, 2324]),
                         headings=headings)
         out[method] = _summarise(res.outcome, res.time, res.path_length, 0)
-    out["prm_rl_waypoints"] = None if waypoints is None else waypoints.tolist()
-    a, b = out["rl-only"]["mean_path_length_m"], out["prm-rl"]["mean_path_length_m"]
-    out["shortening"] = None if a is None or b is None else 1.0 - b / a
+        out[method]["mean_driven_all_m"] = float(res.path_length.mean())
+        out[method]["planned_length_m"] = float(np.linalg.norm(np.diff(path, axis=0),
+                                                               axis=1).sum())
+    for method in ("prm-sl", "prm-rl"):
+        a, b = out["rl-only"]["mean_path_length_m"], out[method]["mean_path_length_m"]
+        out[f"shortening_{method}"] = None if a is None or b is None else 1.0 - b / a
     return out

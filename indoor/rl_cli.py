@@ -147,11 +147,14 @@ def run_eval_prm(args: argparse.Namespace) -> int:
     if "table2" in result:
         t = result["table2"]
         print(f"== Table II query (3, 3) -> (23, 23) on {t['map']}, {t['runs']} noisy runs each")
-        for method in ("rl-only", "prm-rl"):
+        for method in ("rl-only", "prm-sl", "prm-rl"):
             m = t[method]
             print(f"{method:<8} success {m['success']:.3f}, mean path "
-                  f"{_f(m['mean_path_length_m'])} m, mean time {_f(m['mean_time_s'])} s")
-        if t.get("shortening") is not None:
-            print(f"following the roadmap shortens the driven path by {t['shortening']:.1%}")
+                  f"{_f(m['mean_path_length_m'])} m, mean time {_f(m['mean_time_s'])} s, "
+                  f"mean driven (all runs) {_f(m.get('mean_driven_all_m'))} m")
+        for method in ("prm-sl", "prm-rl"):
+            if t.get(f"shortening_{method}") is not None:
+                print(f"following the {method} roadmap shortens the driven path by "
+                      f"{t[f'shortening_{method}']:.1%}")
     _write_json(args.json, result)
     return 0
