@@ -142,6 +142,8 @@ class Link(MissionTransfer, FlightControl):
         self.position_sink = None  # called with a row dict for each GLOBAL_POSITION_INT
         self.uploaded_count: int | None = None  # items of the last mission uploaded
         self._rtt: float | None = None  # smoothed command round trip, wall seconds
+        self._streams_asked: float | None = None  # wall time of the last stream request
+        self._telemetry_wall = 0.0  # wall time of the last SYS_STATUS / GLOBAL_POSITION_INT
         self.last_position: dict | None = None
 
     def _unsigned_ok(self, mav, msg_id: int) -> bool:
@@ -254,7 +256,9 @@ class Link(MissionTransfer, FlightControl):
             self.mode = msg.custom_mode
         elif kind == "STATUSTEXT":
             self.texts.append(msg.text)
-        elif kind == "SYS_STATUS":
+        if kind in ("SYS_STATUS", "GLOBAL_POSITION_INT"):
+            self._telemetry_wall = time.monotonic()
+        if kind == "SYS_STATUS":
             self.sensors = (msg.onboard_control_sensors_present,
                             msg.onboard_control_sensors_health)
         elif kind == "EXTENDED_SYS_STATE":
@@ -353,6 +357,10 @@ class Link(MissionTransfer, FlightControl):
 
     # ----------------------------------------------------------------- telemetry
     def request_streams(self, streams: dict | None = None) -> str:
+        self._streams_asked = time.monotonic()
+        return self._request_streams(streams)
+
+    def _request_streams(self, streams: dict | None = None) -> str:
         """Ask for each message at its rate with SET_MESSAGE_INTERVAL; where the vehicle refuses
         or ignores that, fall back to REQUEST_DATA_STREAM (all streams). Returns the method
         that worked ("interval" or "data_stream")."""
@@ -394,9 +402,21 @@ class Link(MissionTransfer, FlightControl):
                 if not present & PREARM_BIT or health & PREARM_BIT:
                     return
             self.recv("SYS_STATUS", 0.5)
+            self.keep_streams()
         said = self.last_text(("PreArm", "Arm"))
+        if self.sensors is None:
+            said = "no SYS_STATUS came: the vehicle streams no status"
         raise LinkError(f"the vehicle was not ready to arm within {self.config.ready_window:g} s "
                         f"of its clock" + (f" ({said})" if said else ""))
+
+    def keep_streams(self, silence: float = 3.0) -> None:
+        """Ask for the streams again when no telemetry has come for ``silence`` wall seconds
+        (the requests or the vehicle's first answers lost on a lossy link)."""
+        now = time.monotonic()
+        if self._streams_asked is None or now - max(self._telemetry_wall,
+                                                   self._streams_asked) < silence:
+            return
+        self.request_streams()
 
 
 def _signing_now() -> int:

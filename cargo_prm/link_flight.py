@@ -136,6 +136,8 @@ class FlightControl:
             msg = self.recv(["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
                              "EXTENDED_SYS_STATE", "STATUSTEXT", "HEARTBEAT"], 1.0)
             state["swing"], state["swing_max"] = self.swing, self.swing_max
+            if self._telemetry_wall:
+                self.keep_streams()  # telemetry that stopped (a lossy link) is asked again
             if msg is None:
                 continue
             kind = msg.get_type()
