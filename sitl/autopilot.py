@@ -45,6 +45,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 from sitl import mission_store
 from sitl.params import ParamServer, vehicle_params
 from sitl.signing import SigningGuard
+from sitl.touchdown import landing_floor
 from sitl.vehicle import MODE_NAMES, MODES, Vehicle
 
 ARMABLE_MODES = (MODES["STABILIZE"], MODES["GUIDED"], MODES["LOITER"])
@@ -193,6 +194,7 @@ class Autopilot:
             if remaining <= 1e-9:
                 break
             dt = min(chunk, remaining)
+            self.vehicle.floor = landing_floor(self)  # touchdown on a roof too
             for event in self.vehicle.step(dt):
                 self._on_vehicle_event(event)
             self._guidance()
