@@ -394,13 +394,18 @@ class Link(MissionTransfer, FlightControl):
 
     def wait_ready(self) -> None:
         """Until the vehicle says its pre-arm checks pass (SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK,
-        where it reports that bit), within ``ready_window`` vehicle seconds."""
+        where it reports that bit), within ``ready_window`` vehicle seconds. A vehicle that
+        sends no SYS_STATUS at all (asked again meanwhile) is waited for ``silence_timeout``
+        wall seconds; then arming's own back-off decides."""
         end = self.vehicle_time() + self.config.ready_window
+        started = time.monotonic()
         while self.vehicle_time() < end:
             if self.sensors is not None:
                 present, health = self.sensors
                 if not present & PREARM_BIT or health & PREARM_BIT:
                     return
+            elif time.monotonic() - started > self.config.silence_timeout:
+                return  # a vehicle that sends no SYS_STATUS: arming's back-off will tell
             self.recv("SYS_STATUS", 0.5)
             self.keep_streams()
         said = self.last_text(("PreArm", "Arm"))
