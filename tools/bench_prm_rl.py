@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """PRM-RL edge validation throughput: the batched ``PolicyRollout`` against a per-edge loop.
 
-    python tools/bench_prm_rl.py [--map scenes/indoor/env2.txt] [--edges 40] [--rollouts 30]
-                                 [--seed 0] [--office-nodes 1000] [--skip-build]
+    python tools/bench_prm_rl.py [--map scenes/indoor/env2.txt] [--edges 100] [--rollouts 30]
+                                 [--seed 0] [--batched-edges 1000] [--office-nodes 1000]
+                                 [--skip-build]
 
 Both validate the same candidate edges (pairs of free nodes within 3 m, both directions) with
 the same N rollouts, the same shipped policy and the same acceptance rule (one-sided 95 %
@@ -107,12 +108,15 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", type=Path, default=scenes_dir() / "indoor/env2.txt")
-    parser.add_argument("--edges", type=int, default=40)
+    parser.add_argument("--edges", type=int, default=100)
     parser.add_argument("--rollouts", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--policy", type=Path)
     parser.add_argument("--office-nodes", type=int, default=1000)
     parser.add_argument("--skip-build", action="store_true")
+    parser.add_argument("--batched-edges", type=int, default=1000,
+                        help="also time the batched validator alone on this many edges (its "
+                             "large-batch throughput, compared per rollout step)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     world = IndoorWorld.load(args.map)
@@ -143,7 +147,16 @@ def main(argv: list[str] | None = None) -> int:
     if not agree:
         print("verdicts differ: the batched and per-edge validators disagree", file=sys.stderr)
         return 1
-    if not args.skip_build:
+    if args.batched_edges > len(a):
+        big_a, big_b = candidate_edges(world, args.batched_edges, args.seed + 1)
+        big = make_rl_planner(world, policy, config)
+        t0 = time.perf_counter()
+        res = big.connect(big_a, big_b)
+        secs = time.perf_counter() - t0
+        rate = big.rollout_steps / secs
+        print(f"batched alone on {len(big_a)} edges: {secs:.2f} s, {len(big_a) / secs:.1f} "
+              f"edges/s, {rate:.0f} steps/s ({int(res.ok.sum())} kept); per rollout step "
+              f"{rate / (steps_loop / t_loop):.0f}x the per-edge loop above")
         from cargo_prm.roadmap import Roadmap
         from indoor.evaluation import OFFICE_ROADMAP
 
