@@ -16,7 +16,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "udpin:0.0.0.0:14550")
     parser.add_argument("--mission", type=Path, help="mission file (.plan/.waypoints/.kml/"
                         ".geojson)")
-    parser.add_argument("--scene", type=Path, help="plan through this scene first (with --goal)")
+    parser.add_argument("--scene", type=Path,
+                        help="scene NAME|FILE: plan through it first (with --goal), and draw "
+                        "its buildings under the flown track (default: none)")
     parser.add_argument("--goal", type=vector(3, "E,N,U"), help="goal in scene ENU metres")
     parser.add_argument("--start", type=vector(3, "E,N,U"), help="start in scene ENU metres")
     parser.add_argument("--land-on", choices=("ground", "roof"), help="when planning: the final "
@@ -77,7 +79,14 @@ def run_fly(args: argparse.Namespace) -> int:
     options = FlightOptions(timeout=args.timeout, on_interrupt=args.on_interrupt,
                             signing_key=key, setup_signing=args.send_key,
                             connect_timeout=args.connect_timeout)
-    summary = fly_mission(args.link, mission, args.log, args.plot, options=options)
+    buildings = None
+    if args.scene is not None:  # drawn under the flown track in the picture
+        from urban.plot import scene_buildings
+
+        home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
+        buildings = scene_buildings(args.scene, home)
+    summary = fly_mission(args.link, mission, args.log, args.plot, options=options,
+                          buildings=buildings)
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     print(f"wrote     {args.log}, {args.plot}")
     return 0

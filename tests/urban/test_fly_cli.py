@@ -64,3 +64,30 @@ def test_a_planned_roof_delivery_lands_on_the_roof(monkeypatch):
     assert mission.items[-1].kind.value == "land"
     assert mission.items[-1].alt == pytest.approx(roof[0], abs=1e-6)
     assert mission.items[-1].alt > 15.0
+
+
+def test_fly_with_a_scene_draws_its_buildings_under_the_flown_track(tmp_path, capsys,
+                                                                     monkeypatch):
+    import cargo_prm.flight as flight
+    from cargo_prm.missions import write_mission
+    from cargo_prm.missions.model import Home, ItemKind, Mission, MissionItem
+
+    seen = {}
+
+    def fake_fly(url, mission, log_path, plot_path, options=None, buildings=None):
+        seen["buildings"] = buildings
+        return {"completed": True}
+
+    monkeypatch.setattr(flight, "fly_mission", fake_fly)
+    monkeypatch.setattr(flight, "format_summary", lambda summary: "flown")
+    home = Home(lat=47.3719620, lon=8.5328163, alt_amsl=408.06)
+    mission = Mission(home=home, items=(
+        MissionItem(ItemKind.TAKEOFF, home.lat, home.lon, 20.0),
+        MissionItem(ItemKind.LAND, home.lat, home.lon, 0.0)))
+    write_mission(tmp_path / "m.plan", mission)
+    code, _, err = run(capsys, "fly", "--link", LINK, "--mission", str(tmp_path / "m.plan"),
+                       "--scene", "downtown", "--log", str(tmp_path / "t.csv"),
+                       "--plot", str(tmp_path / "f.png"))
+    assert code == 0, err
+    tris, heights = seen["buildings"].footprints()
+    assert len(tris) > 100 and heights.max() > 20.0  # downtown's towers, around home
