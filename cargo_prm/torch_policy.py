@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import pickle  # only for its exception type: nothing is unpickled outside weights_only
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +62,26 @@ def import_into_sb3(model, actor) -> None:
         d.load_state_dict(s.state_dict())
 
 
+def check_state_shapes(state, actor, label: str, filename: str) -> None:
+    """Raise :class:`InputError` naming the first tensor of ``state`` (a loaded ``state_dict``)
+    that is missing, unexpected or shaped unlike ``actor``'s (built from the policy's JSON)."""
+    if not isinstance(state, dict):
+        raise InputError(f"{label}: {filename} holds a {type(state).__name__}, not a state_dict")
+    expected = actor.state_dict()
+    for name, tensor in expected.items():
+        if name not in state:
+            raise InputError(f"{label}: tensor {name} is missing from {filename}; the JSON's "
+                             "architecture does not match the weights")
+        shape = tuple(getattr(state[name], "shape", ()))
+        if shape != tuple(tensor.shape):
+            raise InputError(f"{label}: tensor {name} has shape {shape} in {filename} but the "
+                             f"JSON's architecture needs {tuple(tensor.shape)}")
+    extra = sorted(set(state) - set(expected))
+    if extra:
+        raise InputError(f"{label}: {filename} has tensor {extra[0]} that the JSON's "
+                         "architecture does not have")
+
+
 class TorchPolicy:
     """Batched deterministic actor: ``act(obs (B, k)) -> actions (B, m)`` in [-1, 1]."""
 
@@ -87,8 +108,15 @@ class TorchPolicy:
             meta = json.loads(meta_path.read_text())
             actor = build_actor(int(meta["obs_dim"]), int(meta["act_dim"]),
                                 [int(h) for h in meta["hidden"]])
-            state = torch.load(weights, map_location="cpu", weights_only=True)
+            with warnings.catch_warnings():
+                # a refused file (e.g. a pickle of arbitrary objects) makes torch warn about its
+                # pickle protocol before raising: the one-line error below says enough
+                warnings.simplefilter("ignore")
+                state = torch.load(weights, map_location="cpu", weights_only=True)
+            check_state_shapes(state, actor, f"policy {stem}", weights.name)
             actor.load_state_dict(state)
+        except InputError:
+            raise
         except (OSError, ValueError, KeyError, TypeError, RuntimeError, EOFError,
                 pickle.UnpicklingError) as exc:
             raise InputError(f"policy {stem} is unreadable ({exc.__class__.__name__}); "

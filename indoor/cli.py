@@ -23,6 +23,7 @@ from cargo_prm.cli_args import (
 from cargo_prm.errors import InputError
 
 DEFAULT_NODES = 350
+FLIGHT_FAILED = 4  # exit code: a path was found but the noisy flight along it failed
 DEFAULT_CONNECTION_DISTANCE = 3.0
 
 
@@ -55,7 +56,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     sub.required = True
     plan = sub.add_parser("plan", help="build or load a roadmap and plan a path",
                           description="Build (or load) a PRM-SL roadmap on an occupancy map, "
-                          "plan from --start to --goal, write the path and a picture.")
+                          "plan from --start to --goal, write the path and a picture. Exit "
+                          "codes: 0 path found (and, with --local-planner rl, flown to the "
+                          "goal); 1 no path; 2 bad input; 4 a path was found but the agent's "
+                          "noisy flight along it failed (collision or time-out; the path and "
+                          "picture are still written).")
     add_map_arguments(plan)
     plan.add_argument("--start", type=vector(2, "X,Y"),
                       help="start X,Y in metres, map frame (default 3,3 on the default map)")
@@ -148,9 +153,9 @@ def run_plan(args: argparse.Namespace) -> int:
     planner, policy = world.planner, None
     if args.local_planner == "rl":
         from indoor.evaluation import rl_config_from
-        from indoor.prm_rl import load_policy, make_rl_planner
+        from indoor.prm_rl import load_policy, make_rl_planner, robot_for
 
-        policy = load_policy(args.policy)
+        policy = load_policy(args.policy, robot=robot_for(world))
         planner = make_rl_planner(world, policy, rl_config_from(args, seed=args.seed or 0))
     check_endpoints(world.space, planner, start, goal)  # before minutes of building
     with outputs:
@@ -215,7 +220,7 @@ def run_plan(args: argparse.Namespace) -> int:
         if name in outputs:
             print(f"wrote     {outputs.targets[name]}")
     if flight is not None and int(flight.outcome[0]) != 1:
-        return 1  # a path exists, but the agent did not complete it in this noisy flight
+        return FLIGHT_FAILED  # a path exists, but the agent did not complete this noisy flight
     return 0
 
 

@@ -302,11 +302,30 @@ class DiffDriveSim:
         return self._last_obs
 
 
+ROBOT_FIELDS = (("radius", "m", "--robot-radius"), ("v_max", "m/s", None),
+                ("omega_max", "rad/s", None), ("dt", "s", None))
+
+
 def check_policy_fits(meta: dict, sim: DiffDriveSim) -> None:
-    """Raise :class:`InputError` unless a policy's JSON describes this robot and sensor."""
+    """Raise :class:`InputError` unless a policy's JSON describes this robot and sensor.
+
+    The robot's disc radius (m), speed limits (m/s, rad/s) and control step (s) must equal the
+    ``robot_params`` the policy was trained with (when its JSON records them)."""
+    if meta.get("robot") is None:
+        raise InputError("policy is not an indoor diff-drive policy (robot field missing); "
+                         "pass an indoor policy (indoor/policies/)")
     if meta.get("robot") != "indoor-diffdrive":
         raise InputError(f"policy is for robot {meta.get('robot')!r}, not the indoor diff-drive "
                          "robot; pass an indoor policy (indoor/policies/)")
+    trained = meta.get("robot_params") or {}
+    for name, unit, flag in ROBOT_FIELDS:
+        if name not in trained:
+            continue
+        want, have = float(trained[name]), float(getattr(sim.robot, name))
+        if not math.isclose(want, have, rel_tol=1e-9, abs_tol=1e-12):
+            how = f"pass {flag} {want:g}" if flag else "use a policy trained for this robot"
+            raise InputError(f"policy was trained for robot {name} {want:g} {unit}, this robot "
+                             f"has {have:g} {unit}; {how} or train one for it")
     if int(meta.get("obs_dim", -1)) != sim.obs_dim or int(meta.get("act_dim", -1)) != 2:
         raise InputError(f"policy expects {meta.get('obs_dim')} observations and "
                          f"{meta.get('act_dim')} actions; this robot gives {sim.obs_dim} "

@@ -68,13 +68,16 @@ def robot_for(world: IndoorWorld) -> DiffDriveParams:
     return DiffDriveParams(radius=world.robot_radius)
 
 
-def load_policy(stem: str | Path | None = None, lidar: LidarConfig | None = None
-                ) -> TorchPolicy:
-    """Load a diff-drive policy (``<stem>.pt`` + ``.json``), checking it fits this robot."""
+def load_policy(stem: str | Path | None = None, lidar: LidarConfig | None = None,
+                robot: DiffDriveParams | None = None) -> TorchPolicy:
+    """Load a diff-drive policy (``<stem>.pt`` + ``.json``), checking it fits this robot
+    (``robot``, default :class:`DiffDriveParams`: radius, speed limits, control step) and
+    sensor."""
     stem = Path(DEFAULT_POLICY if stem is None else stem)
     policy = TorchPolicy.load(stem, hint="train one with tools/train_diffdrive.py or pass "
                                          "--policy indoor/policies/diffdrive_nav")
-    probe = DiffDriveSim([_probe_map()], 1, lidar=lidar or LidarConfig())
+    probe = DiffDriveSim([_probe_map()], 1, robot=robot or DiffDriveParams(),
+                         lidar=lidar or LidarConfig())
     check_policy_fits(policy.meta, probe)
     weights = (stem.with_suffix("") if stem.suffix in (".pt", ".json") else stem)
     digest = hashlib.sha256(weights.with_suffix(".pt").read_bytes()).hexdigest()[:16]

@@ -27,6 +27,18 @@ def unit_fraction(text: str) -> float:
     return value
 
 
+def confidence_level(text: str) -> float:
+    """``--confidence``: a level in [0.5, 1), or exactly 1 for the bare success fraction."""
+    message = f"expected a level in [0.5, 1) or 1 (bare success fraction), got {text!r}"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(message) from None
+    if not (0.5 <= value < 1.0 or value == 1.0):
+        raise argparse.ArgumentTypeError(message)
+    return value
+
+
 def add_rl_arguments(parser: argparse.ArgumentParser) -> None:
     """``--policy``, ``--rollouts``, ``--threshold``, ``--confidence`` (PRM-RL local planner)."""
     from indoor.prm_rl import RLPlannerConfig
@@ -40,9 +52,10 @@ def add_rl_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threshold", type=unit_fraction, default=d.threshold,
                         help="keep an edge when the lower confidence bound of its success "
                              f"rate is at least this (default {d.threshold})")
-    parser.add_argument("--confidence", type=unit_fraction, default=d.confidence,
-                        help=f"level of the one-sided Clopper-Pearson bound (default "
-                             f"{d.confidence}; 1 = use the bare success fraction)")
+    parser.add_argument("--confidence", type=confidence_level, default=d.confidence,
+                        help=f"level in [0.5, 1) of the one-sided Clopper-Pearson bound "
+                             f"(default {d.confidence}); 1 = no bound: keep an edge when its "
+                             "bare success fraction is at least --threshold")
 
 
 def check_writable(*targets: Path | None) -> None:

@@ -1,7 +1,9 @@
 """``cargo-prm indoor`` with the RL local planner: bad input is one line with exit code 2."""
 
 import json
+import pickle
 
+import numpy as np
 import pytest
 import torch
 
@@ -22,9 +24,13 @@ def _policy(tmp_path, obs_dim=12, robot="indoor-diffdrive", name="p"):
     (["--threshold", "1.5"], "--threshold"),
     (["--threshold", "nan"], "--threshold"),
     (["--confidence", "0"], "--confidence"),
+    (["--confidence", "0.3"], "--confidence"),
+    (["--confidence", "1.2"], "--confidence"),
     (["--objective", "fastest"], "--objective"),
     (["--policy", "/nonexistent/policy"], "needs policy.pt and policy.json"),
-    (["--policy", "urban/policies/swingfree_td3bc"], "not the indoor diff-drive robot"),
+    (["--policy", "urban/policies/swingfree_td3bc"],
+     "not an indoor diff-drive policy (robot field missing)"),
+    (["--robot-radius", "0.45"], "radius 0.2 m, this robot has 0.45 m; pass --robot-radius 0.2"),
     (["--robot-radius", "0"], "positive --robot-radius"),
 ])
 def test_bad_rl_input_is_one_line_exit_2(capsys, argv, message):
@@ -36,6 +42,64 @@ def test_policy_for_another_observation_size(tmp_path, capsys):
     stem = _policy(tmp_path, obs_dim=20)
     code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl", "--policy", str(stem))
     assert code == 2 and "expects 20 observations" in one_line(err)
+
+
+def test_policy_for_another_speed_limit(tmp_path, capsys):
+    stem = _policy(tmp_path)
+    meta = json.loads((tmp_path / "p.json").read_text())
+    meta["robot_params"] = {"radius": 0.2, "v_max": 0.5, "omega_max": 0.5, "dt": 0.1}
+    (tmp_path / "p.json").write_text(json.dumps(meta))
+    code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl", "--policy", str(stem))
+    assert code == 2 and "robot v_max 0.5 m/s, this robot has 0.3 m/s" in one_line(err)
+
+
+def test_malicious_pickle_is_refused_in_one_line_without_warnings(tmp_path, capsys, recwarn):
+    stem = _policy(tmp_path)
+    (tmp_path / "p.pt").write_bytes(pickle.dumps(_Evil(tmp_path / "pwned"), protocol=4))
+    code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl", "--policy", str(stem))
+    assert code == 2 and "unreadable (UnpicklingError)" in one_line(err)
+    assert not (tmp_path / "pwned").exists()
+    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+
+
+class _Evil:
+    """Unpickling it would create a file: ``weights_only`` must refuse it."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_weights_shaped_unlike_the_json_name_the_tensor(tmp_path, capsys):
+    stem = _policy(tmp_path)
+    torch.save(build_actor(12, 2, [16]).state_dict(), tmp_path / "p.pt")
+    code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl", "--policy", str(stem))
+    assert code == 2
+    assert "tensor 0.weight has shape (16, 12) in p.pt but the JSON's architecture needs " \
+           "(8, 12)" in one_line(err)
+
+
+def test_failed_flight_on_an_existing_path_exits_4(tmp_path, capsys, monkeypatch):
+    import indoor.evaluation as evaluation
+
+    real = evaluation.fly_paths
+
+    class Still:  # the robot stands still: the leg times out for real
+        def act(self, obs):
+            return np.column_stack([-np.ones(len(obs)), np.zeros(len(obs))])
+
+    monkeypatch.setattr(evaluation, "fly_paths",
+                        lambda world, policy, *a, **k: real(world, Still(), *a, **k))
+    out_json = tmp_path / "path.json"
+    code, out, _ = run(capsys, "indoor", "plan", "--local-planner", "rl", "--start", "3,3",
+                       "--goal", "8,4.5", "--nodes", "40", "--connection-distance", "6",
+                       "--rollouts", "6", "--confidence", "1", "--threshold", "0.8",
+                       "--out", str(out_json))
+    assert code == 4, out
+    assert "flight    timeout" in out
+    assert json.loads(out_json.read_text())["meta"]["flight"]["outcome"] == "timeout"
 
 
 def test_corrupt_policy_file(tmp_path, capsys):
