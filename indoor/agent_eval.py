@@ -6,6 +6,7 @@ by ``cargo-prm indoor eval-agent`` (report, on the held-out shipped maps with re
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,9 +43,11 @@ class TaskResults:
 
 
 def fly(sim: DiffDriveSim, act, starts: np.ndarray, goals: np.ndarray,
-        rng: np.random.Generator, map_idx: np.ndarray | None = None) -> TaskResults:
+        rng: np.random.Generator, map_idx: np.ndarray | None = None,
+        on_ended: Callable[[int], None] | None = None) -> TaskResults:
     """Fly ``len(starts)`` tasks (sim.batch of them) until each ends; finished robots leave
-    the batch. ``act``: (B, k) observations -> (B, 2) actions."""
+    the batch. ``act``: (B, k) observations -> (B, 2) actions. ``on_ended(n)`` is told how
+    many tasks ended after each step where some did (progress)."""
     n = len(starts)
     obs = sim.reset(starts, goals, rng, map_idx=map_idx)
     alive = np.arange(n)
@@ -55,6 +58,8 @@ def fly(sim: DiffDriveSim, act, starts: np.ndarray, goals: np.ndarray,
         code = np.where(r.success, 1, np.where(r.collision, 2, np.where(r.timeout, 3, 0)))
         ended = code > 0
         if ended.any():
+            if on_ended is not None:
+                on_ended(int(ended.sum()))
             outcome[alive[ended]] = code[ended]
             t_end[alive[ended]] = sim.t[ended]
             length[alive[ended]] = sim.path_length[ended]

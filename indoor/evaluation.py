@@ -56,8 +56,11 @@ def _held_out_worlds() -> list[IndoorWorld]:
     return [IndoorWorld.load(scenes_dir() / m) for m in HELD_OUT_MAPS]
 
 
-def eval_agents(stems: list[Path], n_tasks: int, seed: int) -> dict:
-    """Short-range tasks spread evenly over the held-out maps, per agent."""
+def eval_agents(stems: list[Path], n_tasks: int, seed: int, progress=None) -> dict:
+    """Short-range tasks spread evenly over the held-out maps, per agent (``progress``: a
+    :class:`cargo_prm.progress.Progress`, one stage per agent counting ended tasks)."""
+    from cargo_prm.progress import resolve
+
     worlds = _held_out_worlds()
     share = [n_tasks // len(worlds) + (i < n_tasks % len(worlds)) for i in range(len(worlds))]
     out: dict = {"tasks": n_tasks, "seed": seed, "maps": list(HELD_OUT_MAPS), "agents": {}}
@@ -69,17 +72,18 @@ def eval_agents(stems: list[Path], n_tasks: int, seed: int) -> dict:
         if policy.name == nav_digest and Path(stem).name != "diffdrive_nav":
             name += " shipped"
         rows, parts = {}, []
-        for world, n, label in zip(worlds, share, HELD_OUT_MAPS, strict=True):
-            if n == 0:
-                continue
-            rng = np.random.default_rng([seed, len(parts)])
-            sampler = TaskSampler([world.raw], clearance=world.robot_radius + 0.15,
-                                  max_distance=10.0)
-            starts, goals, _ = sampler.sample(n, rng)
-            sim = DiffDriveSim([world.raw], n, robot_for(world), task=FLIGHT_TASK)
-            res = fly(sim, policy.act, starts, goals, rng)
-            rows[label] = res.summary()
-            parts.append(res)
+        with resolve(progress).task(f"{name} tasks", total=n_tasks, unit="tasks") as task:
+            for world, n, label in zip(worlds, share, HELD_OUT_MAPS, strict=True):
+                if n == 0:
+                    continue
+                rng = np.random.default_rng([seed, len(parts)])
+                sampler = TaskSampler([world.raw], clearance=world.robot_radius + 0.15,
+                                      max_distance=10.0)
+                starts, goals, _ = sampler.sample(n, rng)
+                sim = DiffDriveSim([world.raw], n, robot_for(world), task=FLIGHT_TASK)
+                res = fly(sim, policy.act, starts, goals, rng, on_ended=task.update)
+                rows[label] = res.summary()
+                parts.append(res)
         outcome = np.concatenate([p.outcome for p in parts])
         merged = type(parts[0])(outcome, np.concatenate([p.time for p in parts]),
                                 np.concatenate([p.path_length for p in parts]),

@@ -83,6 +83,7 @@ def register(sub) -> None:
     agent.add_argument("--seed", type=non_negative_int, default=0,
                        help="task seed (default 0: the README's report seed)")
     agent.add_argument("--json", type=Path, help="write the figures as JSON")
+    add_quiet_argument(agent)
     agent.set_defaults(handler=run_eval_agent)
 
     prm = sub.add_parser("eval-prm", help="RL only vs PRM-SL vs PRM-RL on long queries",
@@ -115,13 +116,14 @@ def _write_json(path: Path | None, data: dict) -> None:
 
 
 def run_eval_agent(args: argparse.Namespace) -> int:
+    from cargo_prm.cli_args import progress_of
     from indoor.evaluation import eval_agents, shipped_policies
 
     check_writable(args.json)
     stems = args.policy or shipped_policies()
     if not stems:
         raise InputError("no policy given and none shipped in indoor/policies/")
-    table = eval_agents(stems, args.tasks, args.seed)
+    table = eval_agents(stems, args.tasks, args.seed, progress=progress_of(args))
     print(f"{'agent':<24} {'success':>8} {'collisions':>10} {'time-outs':>9} "
           f"{'path m':>7} {'straight m':>10} {'time s':>7}")
     for name, row in table["agents"].items():

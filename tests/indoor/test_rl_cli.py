@@ -173,3 +173,16 @@ def test_eval_prm_on_one_small_map(tmp_path, capsys):
     assert set(group) >= {"rl-only", "prm-sl", "prm-rl", "roadmaps"}
     assert group["prm-rl"]["queries"] == 6
     assert group["roadmaps"]["prm-rl"]["nodes"] == group["roadmaps"]["prm-sl"]["nodes"] == 120
+
+
+def test_eval_agent_counts_every_task_in_its_progress():
+    import io
+
+    from cargo_prm.progress import Progress
+    from indoor.evaluation import eval_agents
+
+    stream = io.StringIO()
+    eval_agents(["indoor/policies/diffdrive_nav"], 8, 0,
+                progress=Progress(stream=stream, interval_s=0.0))
+    lines = stream.getvalue().splitlines()
+    assert lines and lines[-1].startswith("diffdrive_nav (SAC) tasks: done, 8 tasks in"), lines
