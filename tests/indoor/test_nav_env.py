@@ -1,6 +1,8 @@
 """The diff-drive env: gymnasium checker, the batched VecEnv, batched == per-robot simulation,
 per-robot noise keys, training maps and task sampling."""
 
+import hashlib
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -94,10 +96,55 @@ def test_training_maps_are_seeded_and_differ_from_the_evaluation_maps():
     a, b = training_map(4), training_map(4)
     assert np.array_equal(a.occupied, b.occupied)
     assert not np.array_equal(training_map(5).occupied, a.occupied)
-    world = IndoorWorld.load()
-    assert a.occupied.shape != world.raw.occupied.shape  # 32 m at 0.2 m vs 26 x 27 at 1 m
     kinds = {training_map(s).source.split()[2] for s in range(12)}
     assert kinds == {"rooms", "corridors", "clutter"}
+
+
+def _resampled(grid: np.ndarray, factor: int) -> np.ndarray:
+    """Each cell becomes factor x factor cells (a coarser grid at a finer resolution)."""
+    return np.repeat(np.repeat(grid, factor, axis=0), factor, axis=1)
+
+
+def _contains(big: np.ndarray, small: np.ndarray) -> bool:
+    """Whether ``small`` equals some window of ``big`` (occupancy grids of one resolution);
+    windows whose occupied-cell count differs (integral image) are skipped unread."""
+    h, w = small.shape
+    if h > big.shape[0] or w > big.shape[1]:
+        return False
+    s = np.zeros((big.shape[0] + 1, big.shape[1] + 1), dtype=np.int64)
+    s[1:, 1:] = big.astype(np.int64).cumsum(0).cumsum(1)
+    counts = s[h:, w:] - s[:-h, w:] - s[h:, :-w] + s[:-h, :-w]
+    return any(np.array_equal(big[i:i + h, j:j + w], small)
+               for i, j in zip(*np.nonzero(counts == small.sum()), strict=True))
+
+
+def test_contains_finds_a_window_and_only_an_equal_one():
+    big = np.random.default_rng(0).random((40, 50)) < 0.3
+    assert _contains(big, big[7:27, 11:41]) and _contains(big, big)
+    other = big[7:27, 11:41].copy()
+    other[3, 4] = ~other[3, 4]
+    assert not _contains(big, other)
+
+
+def test_no_training_or_selection_map_equals_or_contains_an_evaluation_map():
+    from indoor.agent_eval import SELECTION_MAP_SEEDS
+    from indoor.evaluation import HELD_OUT_MAPS, scenes_dir
+    from indoor.nav_env import TRAIN_MAP_SEEDS
+    from indoor.training_maps import TRAIN_RES
+
+    generated = [training_map(s) for s in [*TRAIN_MAP_SEEDS, *SELECTION_MAP_SEEDS]]
+    digests = {hashlib.sha256(m.occupied.tobytes()).hexdigest() for m in generated}
+    assert len(digests) == len(generated)  # 80 distinct maps
+    for name in HELD_OUT_MAPS:
+        held = IndoorWorld.load(scenes_dir() / name).raw
+        assert hashlib.sha256(held.occupied.tobytes()).hexdigest() not in digests
+        ratio = held.resolution / TRAIN_RES
+        for m in generated:
+            if ratio >= 1:  # env1-3 (1 m cells) at 0.2 m: inside a 32 m training map?
+                assert not _contains(m.occupied, _resampled(held.occupied, round(ratio))), name
+            else:  # the office (0.1 m, 100 x 60 m): a training map inside it?
+                factor = round(1 / ratio)
+                assert not _contains(held.occupied, _resampled(m.occupied, factor)), name
 
 
 def test_task_sampler_keeps_distances_and_regions():

@@ -64,10 +64,28 @@ def test_acceptance_is_a_lower_confidence_bound():
     assert planner.accept(np.array([28, 29, 30])).tolist() == [False, True, True]
     bare = _planner(world, n_rollouts=30, threshold=0.85, confidence=None)
     assert bare.accept(np.array([25, 26])).tolist() == [False, True]
-    # a false accept happens with probability at most 1 - confidence at the threshold
-    from scipy.stats import binom
 
-    assert binom.sf(28, 30, 0.85) <= 0.05
+
+def test_the_rule_keeps_from_the_clopper_pearson_minimal_success_count():
+    """For several N, thresholds and levels, the least success count the planner accepts is
+    the least k whose exact (Clopper-Pearson) lower bound, computed by scipy's binomtest, reaches
+    the threshold; equivalently the least k with P(X >= k | p = threshold) <= 1 - confidence,
+    so an edge at the threshold is falsely kept with probability at most 1 - confidence."""
+    from scipy.stats import binom, binomtest
+
+    world = IndoorWorld.load()
+    for n, threshold, confidence in [(10, 0.7, 0.9), (20, 0.85, 0.95), (30, 0.85, 0.95),
+                                     (50, 0.9, 0.95), (30, 0.6, 0.5)]:
+        planner = _planner(world, n_rollouts=n, threshold=threshold, confidence=confidence)
+        kept = planner.accept(np.arange(n + 1))
+        k_min = int(np.argmax(kept))
+        assert kept[k_min:].all() and not kept[:k_min].any()
+        # the two-sided exact interval at level 2c - 1 has the one-sided level-c lower bound
+        lows = [binomtest(k, n).proportion_ci(2 * confidence - 1, method="exact").low
+                for k in range(n + 1)]
+        assert k_min == next(k for k, low in enumerate(lows) if low >= threshold - 1e-12)
+        assert k_min == next(k for k in range(n + 1)
+                             if binom.sf(k - 1, n, threshold) <= 1 - confidence + 1e-12)
 
 
 def test_rollout_edges_go_where_straight_lines_cannot_and_answer_queries():
