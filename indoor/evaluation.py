@@ -52,6 +52,19 @@ def shipped_policies() -> list[Path]:
     return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.pt")]
 
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def shown_path(path: str | Path) -> str:
+    """``path`` relative to the repository when it lies inside it (so that figures written to
+    JSON do not record where the checkout was), else as given."""
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(REPO_ROOT).as_posix()
+    except (ValueError, OSError):
+        return str(path)
+
+
 def _held_out_worlds() -> list[IndoorWorld]:
     return [IndoorWorld.load(scenes_dir() / m) for m in HELD_OUT_MAPS]
 
@@ -88,7 +101,8 @@ def eval_agents(stems: list[Path], n_tasks: int, seed: int, progress=None) -> di
         merged = type(parts[0])(outcome, np.concatenate([p.time for p in parts]),
                                 np.concatenate([p.path_length for p in parts]),
                                 np.concatenate([p.straight for p in parts]))
-        out["agents"][name] = {"policy": str(stem), "all": merged.summary(), "per_map": rows}
+        out["agents"][name] = {"policy": shown_path(stem), "all": merged.summary(),
+                               "per_map": rows}
     return out
 
 
@@ -181,7 +195,8 @@ def eval_prm(args, progress=None) -> dict:
     """The three methods on long queries per map group; see the module docstring."""
     policy = load_policy(args.policy)
     if args.map:
-        groups = {"maps " + ", ".join(str(m) for m in args.map): [Path(m) for m in args.map]}
+        groups = {"maps " + ", ".join(shown_path(m) for m in args.map):
+                  [Path(m) for m in args.map]}
     else:
         groups = {"office": [scenes_dir() / "indoor/office.yaml"],
                   "env1-3": [scenes_dir() / f"indoor/env{i}.txt" for i in (1, 2, 3)]}
@@ -202,7 +217,7 @@ def eval_prm(args, progress=None) -> dict:
             distance = args.connection_distance or distance
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
                                                     args.seed, progress=progress)
-            stats["map"] = str(map_path)
+            stats["map"] = shown_path(map_path)
             roadmap_stats.append(stats)
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
@@ -254,8 +269,8 @@ def _table2(world, policy, sl_roadmap, roadmap, planner, seed, runs: int = 100) 
     start, goal = np.array(TABLE2_START), np.array(TABLE2_GOAL)
     rng = np.random.default_rng([seed, 2323])
     headings = rng.uniform(-np.pi, np.pi, runs)
-    out: dict = {"map": world.raw.source, "runs": runs, "start": list(TABLE2_START),
-                 "goal": list(TABLE2_GOAL)}
+    out: dict = {"map": shown_path(world.raw.source), "runs": runs,
+                 "start": list(TABLE2_START), "goal": list(TABLE2_GOAL)}
     paths = {"rl-only": np.stack([start, goal])}
     for method, rm, pl in (("prm-sl", sl_roadmap, world.planner), ("prm-rl", roadmap, planner)):
         try:

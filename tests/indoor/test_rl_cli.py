@@ -2,6 +2,7 @@
 
 import json
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,11 +152,13 @@ def test_plan_with_the_shipped_policy_end_to_end(tmp_path, capsys):
 
 def test_eval_agent_reports_every_map_and_writes_json(tmp_path, capsys):
     target = tmp_path / "agent.json"
+    stem = Path("indoor/policies/diffdrive_nav").resolve()  # absolute: stored repo-relative
     code, out, _ = run(capsys, "indoor", "eval-agent", "--tasks", "12", "--policy",
-                       "indoor/policies/diffdrive_nav", "--json", str(target))
+                       str(stem), "--json", str(target))
     assert code == 0 and "diffdrive_nav" in out
     doc = json.loads(target.read_text())
     row = next(iter(doc["agents"].values()))
+    assert row["policy"] == "indoor/policies/diffdrive_nav"
     assert row["all"]["tasks"] == 12 and len(row["per_map"]) == 4
     assert 0.0 <= row["all"]["success"] <= 1.0
     assert row["all"]["collisions"] + row["all"]["timeouts"] <= 12
@@ -186,3 +189,10 @@ def test_eval_agent_counts_every_task_in_its_progress():
                 progress=Progress(stream=stream, interval_s=0.0))
     lines = stream.getvalue().splitlines()
     assert lines and lines[-1].startswith("diffdrive_nav (SAC) tasks: done, 8 tasks in"), lines
+
+
+def test_shown_paths_are_repo_relative_inside_the_repo_only(tmp_path):
+    from indoor.evaluation import REPO_ROOT, shown_path
+
+    assert shown_path(REPO_ROOT / "scenes" / "indoor" / "env2.txt") == "scenes/indoor/env2.txt"
+    assert shown_path(tmp_path / "m.txt") == str(tmp_path / "m.txt")
