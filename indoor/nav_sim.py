@@ -158,7 +158,8 @@ class DiffDriveSim:
             rng: noise source (training, evaluation); ignored when ``keys`` are given.
             keys: (B,) uint64 per-robot noise keys (resets the whole batch; PRM-RL rollouts).
             headings: (n,) initial headings, rad; default uniform in [-pi, pi) from the noise
-                source (the executive leaves a robot at a waypoint facing anywhere).
+                source (harsher than the executive, which switches legs within 0.5 m of a
+                waypoint with the robot heading roughly along the previous leg).
             map_idx: (n,) map of each robot (default 0).
         Returns the observations of all B robots.
         """

@@ -1,9 +1,11 @@
 """PRM-RL indoors: the trained diff-drive agent as the roadmap's local planner.
 
-An edge a -> b is kept when the agent, started at a facing a uniformly random direction (the
-executive leaves a robot at a waypoint facing wherever it arrived from), reaches b (inside the
+An edge a -> b is kept when the agent, started exactly at a facing a uniformly random direction,
+reaches b (inside the
 0.3 m goal radius) in enough of ``n_rollouts`` noisy rollouts without touching an occupied cell
-of the raw map with its disc, within the leg time-out (1.5 d / v_max + 10 s).
+of the raw map with its disc, within the leg time-out (1.5 d / v_max + 10 s). The executive
+starts an edge differently (within 0.5 m of a, heading roughly along the previous leg), so the
+rollouts are harsher than path following near corners and doors (see the README).
 
 Acceptance rule (defaults): N = 30 rollouts per edge, kept when the one-sided 95 %
 Clopper-Pearson lower bound on the edge's success probability is at least 0.85, that is 29 or
