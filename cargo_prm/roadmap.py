@@ -248,8 +248,7 @@ class Roadmap:
         what = self._what(total_nodes) + (f": at least {least:,} candidate edges," if least
                                           else "")
         check_fits(self.estimate_build_bytes(total_nodes, least), what,
-                   "use fewer --nodes" + (", a shorter --connection-distance or a smaller --k"
-                                          if least else ""), limit)
+                   "use fewer --nodes" + (f" or {self._shrink_option()}" if least else ""), limit)
         t0 = time.perf_counter()
         if nodes is None:
             new = sample_free(self.space, planner, n, rng, progress=progress)
@@ -268,7 +267,7 @@ class Roadmap:
                 else self.count_candidates(first_new)
             check_fits(self.estimate_build_bytes(total_nodes, n_pairs),
                        f"{self._what(total_nodes)}: {n_pairs:,} candidate edges,",
-                       "use fewer --nodes, a shorter --connection-distance or --k", limit)
+                       f"use fewer --nodes or {self._shrink_option()}", limit)
             pairs = self._candidate_pairs(first_new)
             task.update(len(pairs))
         t2 = time.perf_counter()
@@ -289,6 +288,16 @@ class Roadmap:
             "accepted": int(ok.sum()),
         }
         return np.arange(first_new, len(self.nodes))
+
+    def _shrink_option(self) -> str:
+        """The option that shrinks this build's candidate edges: ``--k`` for k-nearest builds,
+        ``--connection-distance`` for radius builds (both when a k build also has a radius)."""
+        p = self.params
+        if p.k is None:
+            return "a shorter --connection-distance"
+        if math.isfinite(p.connection_distance):
+            return "a smaller --k or a shorter --connection-distance"
+        return "a smaller --k"
 
     def _what(self, n_nodes: int) -> str:
         p = self.params
@@ -545,6 +554,9 @@ class Roadmap:
         """
         path = FilePath(path)
         hint = "rebuild it with `cargo-prm roadmap build`"
+        if path.is_dir():
+            raise RoadmapFileError(f"roadmap {path} is a folder, not a roadmap file; give the "
+                                   f".npz file inside it or {hint}")
         if not path.is_file():
             raise RoadmapFileError(f"roadmap file {path} does not exist; {hint}")
         try:

@@ -68,3 +68,18 @@ def test_limit_and_formatting():
     assert format_bytes(35.8 * 2**30) == "35.8 GiB"
     with pytest.raises(InputError, match="about 2.0 KiB of memory, more than the 1.0 KiB"):
         check_fits(2048, "x", "y", limit=1024)
+
+
+def test_refusal_suggests_only_the_options_of_this_build():
+    space, pl = planner()
+    with pytest.raises(InputError) as radius:
+        Roadmap.build(space, pl, 10**7, connection_distance=5.0)
+    assert "--connection-distance" in str(radius.value) and "--k" not in str(radius.value)
+    with pytest.raises(InputError) as knn:
+        Roadmap.build(space, pl, 10**8, k=200, memory_limit=100 * 2**30)
+    assert "--k" in str(knn.value) and "--connection-distance" not in str(knn.value)
+    rm = Roadmap.build(space, pl, 2000, connection_distance=1.0)
+    node_only = rm.estimate_build_bytes(2000, 0)
+    with pytest.raises(InputError) as counted:  # the second check, after counting the pairs
+        Roadmap.build(space, pl, 2000, connection_distance=1.0, memory_limit=node_only * 1.01)
+    assert "--connection-distance" in str(counted.value) and "--k" not in str(counted.value)

@@ -143,3 +143,12 @@ def test_failed_save_leaves_previous_file_intact(tmp_path, disc_world, monkeypat
         rm.save(target)
     assert target.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["rm.npz"]
+
+
+def test_folder_given_as_roadmap_is_named_a_folder(tmp_path):
+    folder = tmp_path / "dir.npz"
+    folder.mkdir()
+    with pytest.raises(RoadmapFileError, match="is a folder, not a roadmap file"):
+        Roadmap.load(folder)
+    with pytest.raises(RoadmapFileError, match="does not exist"):
+        Roadmap.load(tmp_path / "missing.npz")
