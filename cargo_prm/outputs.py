@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -37,6 +38,9 @@ def check_writable(target: str | os.PathLike[str], what: str = "output") -> Path
                          "create it first or choose another path")
     if not folder.is_dir():
         raise InputError(f"cannot write {what} {target}: {folder} is not a folder")
+    if _read_only_filesystem(folder):
+        raise InputError(f"cannot write {what} {target}: folder {folder} is on a read-only "
+                         "filesystem (mounted read-only); choose a folder on a writable disk")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise InputError(f"cannot write {what} {target}: folder {folder} is read-only for this "
                          "user; choose a writable folder")
@@ -45,6 +49,34 @@ def check_writable(target: str | os.PathLike[str], what: str = "output") -> Path
         raise InputError(f"cannot write {what} {target}: the file is read-only; remove it or "
                          "choose another name")
     return target
+
+
+def _read_only_filesystem(folder: Path) -> bool:
+    """True when ``folder`` lies on a filesystem mounted read-only (writes fail with EROFS for
+    every user, root included)."""
+    try:
+        return bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):  # no statvfs (Windows): the access check decides
+        return False
+
+
+def _keep_aside(target: Path) -> Path:
+    """A hidden hard link (a copy where links are not supported) to ``target`` in its folder,
+    so the old file can be restored if a later rename of the same commit fails."""
+    folder = target.parent if str(target.parent) else Path(".")
+    fd, keep = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".old", dir=folder)
+    os.close(fd)
+    try:
+        os.unlink(keep)
+        os.link(target, keep)
+    except OSError:
+        try:
+            shutil.copy2(target, keep)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(keep)
+            raise
+    return Path(keep)
 
 
 class OutputFiles:
@@ -95,11 +127,37 @@ class OutputFiles:
         return self._staged[name]
 
     def commit(self) -> list[Path]:
-        """Rename every staged file onto its target; returns the targets written."""
-        written = []
-        for name, tmp in self._staged.items():
-            os.replace(tmp, self.targets[name])
-            written.append(self.targets[name])
+        """Rename every staged file onto its target; returns the targets written.
+
+        All or none: each existing target is first kept aside (a hidden hard link, or copy, in
+        its folder; the target stays visible until replaced); if any rename fails, the targets
+        already replaced get their old files back, new targets are removed, and the error is
+        raised with every target as it was before.
+        """
+        aside: dict[str, Path] = {}
+        done: list[str] = []
+        try:
+            for name, tmp in self._staged.items():
+                target = self.targets[name]
+                if target.exists():
+                    aside[name] = _keep_aside(target)
+                os.replace(tmp, target)
+                done.append(name)
+        except BaseException:
+            for name in reversed(self._staged):
+                target = self.targets[name]
+                with contextlib.suppress(OSError):
+                    if name in done and name in aside:
+                        os.replace(aside[name], target)  # the old file back
+                    elif name in done:
+                        os.unlink(target)  # it did not exist before
+                    elif name in aside:
+                        os.unlink(aside[name])  # not replaced: the target is still the old one
+            raise
+        for keep in aside.values():
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(keep)
+        written = [self.targets[name] for name in done]
         self._staged.clear()
         self.committed = True
         return written

@@ -41,6 +41,64 @@ def test_read_only_folder_message(tmp_path, monkeypatch):
         check_writable(tmp_path / "x.csv")
 
 
+def test_read_only_filesystem_is_named_so_even_for_root(tmp_path, monkeypatch):
+    """EROFS stops root too; the probe (statvfs's read-only flag) is faked at the os seam, so
+    the real check_writable path runs for any user."""
+    real = os.statvfs
+
+    class Flags:
+        def __init__(self, path):
+            self.f_flag = real(path).f_flag | (os.ST_RDONLY if Path(path) == tmp_path else 0)
+
+    monkeypatch.setattr(os, "statvfs", Flags)
+    with pytest.raises(InputError, match=f"folder {tmp_path} is on a read-only filesystem"):
+        check_writable(tmp_path / "x.csv")
+    check_writable(tmp_path.parent / "x.csv")  # another folder is writable
+
+
+def test_read_only_mount_is_refused(tmp_path):
+    """A real read-only tmpfs mount where this user may mount one (root in CI containers)."""
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(folder)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here")
+    try:
+        with pytest.raises(InputError, match="read-only filesystem"):
+            OutputFiles(out=folder / "x.csv")
+    finally:
+        subprocess.run(["umount", str(folder)], check=True)
+
+
+def test_a_failed_rename_in_commit_restores_every_target(tmp_path, monkeypatch):
+    first, second, third = tmp_path / "a.csv", tmp_path / "b.png", tmp_path / "c.json"
+    first.write_text("old a\n")
+    third.write_text("old c\n")
+    real = os.replace
+
+    def fail_on_third(src, dst):
+        if Path(dst) == third:
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", fail_on_third)
+    with pytest.raises(OSError, match="No space"):
+        with OutputFiles(out=first, plot=second, json=third) as outputs:
+            for name in ("out", "plot", "json"):
+                outputs.staged(name).write_text(f"new {name}\n")
+            outputs.commit()
+    assert first.read_text() == "old a\n" and third.read_text() == "old c\n"
+    assert not second.exists()  # it did not exist before the commit
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "c.json"]  # no leftovers
+    monkeypatch.setattr(os, "replace", real)
+    with OutputFiles(out=first, json=third) as outputs:
+        outputs.staged("out").write_text("new a\n")
+        outputs.staged("json").write_text("new c\n")
+        assert outputs.commit() == [first, third]
+    assert first.read_text() == "new a\n" and third.read_text() == "new c\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "c.json"]
+
+
 def test_commit_writes_all_and_a_failure_leaves_every_target_as_it_was(tmp_path):
     old = tmp_path / "old.csv"
     old.write_text("previous\n")
