@@ -149,26 +149,34 @@ def _read_gray(path: Path, alpha_unknown: bool = False) -> np.ndarray:
 
 
 def _warn_if_not_a_map(path: Path, gray: np.ndarray, occupied: np.ndarray,
-                       warn: Callable[[str], None] | None) -> None:
-    """Warn when an image map looks like a photograph or is mostly occupied."""
+                       warn: Callable[[str], None] | None, unknown: np.ndarray | None = None,
+                       rule: str = "darker than mid-grey") -> None:
+    """Warn when an image map looks like a photograph or is mostly occupied.
+
+    ``occupied``: cells that count as obstacles; ``unknown`` (ROS maps: between the
+    thresholds, or transparent) is left out of the occupied share, so a SLAM map that is mostly
+    unexplored grey does not warn. ``rule`` says in the message what makes a cell occupied.
+    """
     if warn is None:
         return
     known = np.isfinite(gray)
     tones = gray[known]
     if tones.size == 0:
         return
+    mapped = known if unknown is None else known & ~unknown
     nearest = np.full(tones.shape, np.inf)
     for tone in MAP_TONES:
         nearest = np.minimum(nearest, np.abs(tones - tone))
     far = nearest > TONE_TOLERANCE
     photo_share = float(far.mean())
-    occupied_share = float(occupied[known].mean())
+    occupied_share = float(occupied[mapped].mean()) if mapped.any() else 0.0
     if photo_share > PHOTO_TONE_SHARE or occupied_share > OCCUPIED_SHARE_WARNING:
         kind = "looks like a photograph, not an occupancy map: " if photo_share > \
             PHOTO_TONE_SHARE else "is mostly occupied: "
-        warn(f"map {path} {kind}{occupied_share:.0%} of its cells count as occupied (darker "
-             f"than mid-grey) and {photo_share:.0%} of its pixels are neither black, white nor "
-             "unknown grey; check that it is the map you meant")
+        which = "cells" if unknown is None else "known (not unknown) cells"
+        warn(f"map {path} {kind}{occupied_share:.0%} of its {which} count as occupied ({rule}) "
+             f"and {photo_share:.0%} of its pixels are neither black, white nor unknown grey; "
+             "check that it is the map you meant")
 
 
 def _load_ros_yaml(path: Path, warn: Callable[[str], None] | None = None) -> OccupancyMap:
@@ -209,8 +217,11 @@ def _load_ros_yaml(path: Path, warn: Callable[[str], None] | None = None) -> Occ
         raise InputError(f"map {path} names image {image_path}, which does not exist")
     gray = _read_gray(image_path, alpha_unknown=mode != "raw")
     if mode != "raw":
-        _warn_if_not_a_map(image_path, gray, ~((255.0 - gray) / 255.0 < free_t) if not negate
-                           else ~(gray / 255.0 < free_t), warn)
+        p = gray / 255.0 if negate else (255.0 - gray) / 255.0
+        unknown = ~(p < free_t) & ~(p > occ_t)  # between the thresholds, or transparent (NaN)
+        _warn_if_not_a_map(image_path, gray, p > occ_t, warn, unknown=unknown,
+                           rule=f"{'lighter' if negate else 'darker'} than the occupied_thresh "
+                                f"{occ_t:g}")
     if mode == "raw":
         occupied = ~(gray < free_t * 100.0)  # raw: occupancy percent; 255 = unknown
     else:

@@ -107,3 +107,25 @@ def test_malformed_maps_are_one_line_input_errors(tmp_path, name, content, messa
 def test_missing_map_file(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         load_map(tmp_path / "nope.txt")
+
+
+def test_slam_map_mostly_unknown_grey_does_not_warn(tmp_path):
+    """Unknown cells (205 in trinary mode) are not occupied cells for the photo/occupied check."""
+    pixels = np.full((100, 100), 205)
+    pixels[30:70, 30:70] = 254
+    pixels[0, :] = 0
+    warnings = []
+    grid = load_map(_ros(tmp_path, pixels, mode="trinary"), warn=warnings.append)
+    assert warnings == []
+    assert grid.occupied.sum() > 0.8 * 100 * 100  # unknown still blocks planning
+
+
+def test_mostly_occupied_ros_map_warns_with_its_threshold(tmp_path):
+    pixels = np.full((100, 100), 205)
+    pixels[30:70, 30:70] = 0
+    pixels[30:70, 30:40] = 254
+    warnings = []
+    load_map(_ros(tmp_path, pixels, mode="trinary"), warn=warnings.append)
+    assert len(warnings) == 1 and "is mostly occupied: 75% of its known (not unknown) cells" \
+        in warnings[0] and "darker than the occupied_thresh 0.65" in warnings[0]
+    assert "mid-grey" not in warnings[0]
