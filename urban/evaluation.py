@@ -53,8 +53,9 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
         params: QuadLoadParams, progress: Progress | None = None) -> ControllerResult:
     """Fly every task in ``offsets`` (n, 3) with ``controller`` from rest at the origin.
 
-    ``progress`` reports a planning controller's solves and the flights as they end (with the
-    simulated time, s).
+    ``progress`` reports a planning controller's solves, then the control steps flown against
+    the horizon (``time_limit / control_dt``; the batch ends sooner once every flight ended),
+    with the simulated time (s) and the flights ended.
     """
     n = len(offsets)
     sim = SwingFreeSim(n, params, task)
@@ -81,8 +82,11 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
     act_time, calls = 0.0, 0
     shielded = hasattr(controller, "last_interventions")
     replaced, flying = 0, 0
-    with resolve(progress).task(f"{controller.name}: flying", total=n,
-                                unit="flights") as flights:
+    # the batch flies in lockstep and ends together: count control steps against the horizon
+    # (the time limit), not flights ended, so the rate and ETA mean something (ETA: at most)
+    horizon = int(np.ceil(task.time_limit / task.control_dt - 1e-9))
+    with resolve(progress).task(f"{controller.name}: flying", total=horizon,
+                                unit="steps") as flights:
         while not done.all():
             t0 = time.perf_counter()
             actions = controller.act(obs)
@@ -102,8 +106,8 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
             residual[new_ok] = sim.residual_swing()[new_ok]
             finished = new_ok | new_bad | (trunc & live)
             done |= finished
-            flights.update(int(np.count_nonzero(finished)),
-                           note=f"simulated {float(sim.t.max()):.1f} s")
+            flights.update(1, note=f"simulated {float(sim.t.max()):.1f} of "
+                                   f"{task.time_limit:g} s, {int(done.sum())}/{n} flights ended")
             if not done[0] or not history:
                 history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
                                 float(sim.residual_swing()[0])))

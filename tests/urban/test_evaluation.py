@@ -1,8 +1,10 @@
-"""eval-controller's flights report their progress (flights ended, simulated time)."""
+"""eval-controller's flights report their progress: control steps against the horizon (the
+batch flies in lockstep), with the simulated time and the flights ended."""
 
 import io
 
 import numpy as np
+import pytest
 
 from cargo_prm.progress import Progress
 from urban.controllers import PDController
@@ -11,15 +13,23 @@ from urban.evaluation import fly
 from urban.swingfree import SwingFreeSim, TaskConfig
 
 
-def test_flights_are_counted_as_they_end():
+def test_progress_counts_steps_against_the_horizon():
     task, params = TaskConfig(), QuadLoadParams()
     offsets = SwingFreeSim(1, params, task).random_goals(4, np.random.default_rng(0))
     stream = io.StringIO()
     progress = Progress(stream=stream, interval_s=0.0, terminal=False)
     result = fly(PDController(a_max=task.action_scale), offsets, 1, task, params, progress)
     lines = stream.getvalue().splitlines()
-    assert lines[-1].startswith("pd: flying: done, 4 flights in")
-    assert "simulated" in lines[-1]
-    counts = [int(line.split(": ")[2].split("/")[0]) for line in lines[:-1]]
-    assert counts == sorted(counts) and counts[-1] == 4  # non-decreasing, all flights end
+    horizon = int(round(task.time_limit / task.control_dt))
+    assert lines[-1].startswith("pd: flying: done, ") and " steps in " in lines[-1]
+    assert "of 25 s, 4/4 flights ended" in lines[-1]
+    steps = [int(line.split(": ")[2].split("/")[0]) for line in lines[:-1]]
+    totals = {int(line.split("/")[1].split(" ")[0]) for line in lines[:-1]}
+    assert totals == {horizon}  # the horizon, not the number of flights
+    assert steps == sorted(steps) and 0 < steps[-1] <= horizon
+    ended = [int(line.split(" flights ended")[0].rsplit(" ", 1)[1].split("/")[0])
+             for line in lines]
+    assert ended == sorted(ended) and ended[-1] == 4
+    simulated = [float(line.split("simulated ")[1].split(" ")[0]) for line in lines[:-1]]
+    assert simulated[-1] == pytest.approx(steps[-1] * task.control_dt, abs=0.051)
     assert len(result.success) == 4
