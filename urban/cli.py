@@ -87,9 +87,14 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "actuation noise and wind; print a table per controller and write a "
                         "picture of a typical flight.")
     ev.add_argument("--controller", choices=CONTROLLERS + ("all",), default="all",
-                    help="rl: the learned policy behind its swing shield (urban/shield.py); "
-                    "rl-net: the policy network alone; pd+shield: the naive PD behind the "
-                    "same shield; all: every one of them (default all)")
+                    help="rl: the learned TD3+BC policy (--policy) behind its swing shield "
+                    "(urban/shield.py), which replaces a command forecast to swing the load "
+                    "past the bound; rl-net: the same policy network alone, no shield; pd: a "
+                    "naive proportional-derivative position controller that ignores the "
+                    "swing; pd+shield: that PD behind the same shield; mpc: a CasADi "
+                    "minimum-time swing-free trajectory per task, flown by a tracker (its "
+                    "duration is the table's time optimum); all: every one of them "
+                    "(default all)")
     ev.add_argument("--tasks", type=positive_int, default=1000,
                     help="number of random point-to-point flights per controller (default 1000)")
     ev.add_argument("--seed", type=non_negative_int, default=0,
@@ -294,12 +299,13 @@ def run_eval(args: argparse.Namespace) -> int:
     from cargo_prm.outputs import OutputFiles
     from urban.controllers import PDController
     from urban.dynamics import QuadLoadParams
-    from urban.evaluation import fly, plot_flights
+    from urban.evaluation import check_batch_fits, fly, plot_flights
     from urban.swingfree import SwingFreeSim, TaskConfig
 
     if args.plot.suffix.lower() != ".png":
         raise InputError(f"plot output {args.plot} must end in .png")
     outputs = OutputFiles(plot=args.plot, json=args.json)  # checked before minutes of flying
+    check_batch_fits(args.tasks)  # before the goals are drawn
     task = TaskConfig() if not args.no_noise else replace(TaskConfig(), noisy=False)
     params = QuadLoadParams()
     offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,

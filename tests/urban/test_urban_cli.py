@@ -175,3 +175,13 @@ def test_urban_help_gives_unit_and_default_of_every_option(capsys):
             if name in ("h,", "-quiet"):
                 continue
             assert "default" in block, f"{argv} -{name} has no default in its help"
+
+
+def test_eval_controller_refuses_a_batch_too_big_for_memory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "urban", "eval-controller", "--tasks", "1000000000")
+    line = one_line(err)
+    assert code == 2, err
+    assert "flying 1,000,000,000 tasks as one batch needs about" in line
+    assert "available; use fewer --tasks" in line and "flying" not in out
+    assert list(tmp_path.iterdir()) == []
