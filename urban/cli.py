@@ -247,7 +247,8 @@ def _endpoints(args: argparse.Namespace, world) -> tuple[np.ndarray, np.ndarray]
 
 def _geo_point(world, lat_lon_alt: np.ndarray, name: str) -> np.ndarray:
     """``--start-geo``/``--goal-geo`` in scene ENU, refusing points outside the scene's extent
-    and explaining altitudes under the ground (the altitude is AMSL, not above ground)."""
+    and explaining altitudes outside the altitude band (the altitude is AMSL, not above
+    ground), under the floor or over the ceiling alike."""
     enu = world.geo_to_enu(lat_lon_alt)
     lat, lon, alt = lat_lon_alt
     low, high = world.space.low, world.space.high
@@ -259,13 +260,16 @@ def _geo_point(world, lat_lon_alt: np.ndarray, name: str) -> np.ndarray:
             f"{low[1]:.0f} to {high[1]:.0f} m north")
     ground_amsl = world.scene.origin[2] + world.scene.ground_z
     band = world.checker.band
-    if enu[2] - world.scene.ground_z < band.min_height:
+    height = enu[2] - world.scene.ground_z
+    if not band.min_height <= height <= band.max_height:
+        where = (f"under the floor of {band.min_height:g} m" if height < band.min_height
+                 else f"over the ceiling of {band.max_height:g} m")
         raise InputError(
-            f"--{name}-geo altitude {alt:g} m is metres above mean sea level (AMSL), and the "
-            f"ground here is at {ground_amsl:.1f} m AMSL, so the point is "
-            f"{enu[2] - world.scene.ground_z:.1f} m above ground; for {band.min_height:g}-"
-            f"{band.max_height:g} m above ground give {ground_amsl + band.min_height:.0f}-"
-            f"{ground_amsl + band.max_height:.0f}")
+            f"--{name}-geo altitude {alt:g} m is above mean sea level (AMSL), and the ground "
+            f"here is at {ground_amsl:.1f} m AMSL, so the point is {height:.1f} m above ground, "
+            f"{where}; for {band.min_height:g}-{band.max_height:g} m above ground give an "
+            f"altitude of {ground_amsl + band.min_height:.0f}-"
+            f"{ground_amsl + band.max_height:.0f} m")
     return enu
 
 

@@ -19,11 +19,12 @@ def register(parser: argparse.ArgumentParser) -> None:
         "extrude them by their height tags, and write a binary glTF scene with its sidecar "
         "(origin, crs, up, extent, provenance, ODbL attribution).")
     osm.add_argument("extract", type=Path, help="OpenStreetMap file (.osm.pbf, .osm)")
-    osm.add_argument("--out", type=Path, required=True, help="scene to write (.glb); the "
-                     "sidecar .json is written beside it")
+    osm.add_argument("--out", type=Path, required=True, help="required: scene to write "
+                     "(.glb); the sidecar .json is written beside it (no default)")
     osm.add_argument("--ground-alt", type=float, required=True,
-                     help="altitude of the ground, metres above mean sea level (OpenStreetMap "
-                     "has no terrain; missions take their home altitude from it)")
+                     help="required: altitude of the ground, metres above mean sea level "
+                     "(OpenStreetMap has no terrain; missions take their home altitude from "
+                     "it; no default)")
     osm.add_argument("--bbox", type=vector(4, "S,W,N,E"),
                      help="only buildings touching this box, degrees (default: the whole "
                      "extract)")

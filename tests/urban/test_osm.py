@@ -208,3 +208,18 @@ def test_height_sources_add_up_to_the_buildings_kept():
     sources, skipped = meta["provenance"]["height_sources"], meta["provenance"]["skipped"]
     assert sum(sources.values()) == meta["buildings"]  # dropped slivers are counted apart
     assert skipped["too_small"] == 2
+
+
+def test_from_osm_help_says_required_or_the_default_of_every_option(capsys):
+    from cargo_prm.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["scene", "from-osm", "--help"])
+    text = capsys.readouterr().out
+    for block in text.split("options:")[1].split("\n  -")[1:]:
+        name = block.split()[0]
+        if name in ("h,", "-quiet"):
+            continue
+        assert "default" in block, f"scene from-osm -{name} has no default in its help"
+        if name in ("-out", "-ground-alt"):
+            assert "required" in block, f"scene from-osm -{name} does not say it is required"

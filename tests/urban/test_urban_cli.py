@@ -139,8 +139,16 @@ def test_geodetic_point_amsl_hint_outside_scene_and_early_output_check(tmp_path,
     code, out, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
                          f"--start-geo={lat},{lon},30", "--goal", "36,36,20")
     line = one_line(err)
-    assert code == 2 and "altitude 30 m is metres above mean sea level (AMSL)" in line
-    assert "ground here is at 410.0 m AMSL" in line and "give 420-530" in line
+    assert code == 2 and "altitude 30 m is above mean sea level (AMSL)" in line
+    assert "ground here is at 410.0 m AMSL" in line and "under the floor of 10 m" in line
+    assert "give an altitude of 420-530 m" in line
+    lat, lon, alt = enu_to_geodetic(-30.0, -30.0, 190.0, 47.39, 8.515, 410.0)
+    code, out, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
+                         f"--start-geo={lat},{lon},{alt}", "--goal", "36,36,20")
+    line = one_line(err)
+    assert code == 2 and "is above mean sea level (AMSL)" in line
+    assert "190.0 m above ground, over the ceiling of 120 m" in line
+    assert "give an altitude of 420-530 m" in line
     code, _, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
                        "--start-geo=48.0,9.0,430", "--goal", "36,36,20")
     line = one_line(err)
