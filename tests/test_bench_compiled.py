@@ -24,3 +24,5 @@ def test_ompl_cpp_prm_on_the_same_samples_gives_the_same_edges_and_path():
     assert ours["length"] == pytest.approx(theirs["length"], rel=1e-6)  # printed with 6 decimals
     urban = bench_compiled.urban_case(300, 100.0, seeds=1)
     assert urban["same_edges_fcl"]
+    per_check = urban["fcl_only_over_ompl"]["time_per_check"]
+    assert 0 < per_check[0] <= per_check[1] <= per_check[2]  # printed by the script itself

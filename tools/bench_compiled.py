@@ -280,6 +280,17 @@ def urban_case(nodes_n: int, radius: float, seeds: int) -> dict:
     print(f"      same roadmap edges, cargo_prm FCL only vs OMPL C++ + FCL: {same} "
           f"({[r['edges'] for r in rows[labels[1]]]} vs {[r['edges'] for r in rows[labels[2]]]})")
     figures["same_edges_fcl"] = same
+    fcl, ompl = rows[labels[1]], rows[labels[2]]
+    per_check = [(f["check_s"] / f["checks"]) / (o["check_s"] / o["checks"])
+                 for f, o in zip(fcl, ompl, strict=True) if f["checks"] and o["checks"]]
+    total = [(f["build_s"] + f["query_s"]) / (o["build_s"] + o["query_s"])
+             for f, o in zip(fcl, ompl, strict=True)]
+    print("      cargo_prm FCL only / OMPL C++ + FCL, per seed (min / median / max; > 1: "
+          "cargo_prm slower): time per motion check "
+          + " / ".join(f"{v:.2f}" for v in spread(per_check)) + "x, build+query "
+          + " / ".join(f"{v:.2f}" for v in spread(total)) + "x")
+    figures["fcl_only_over_ompl"] = {"time_per_check": list(spread(per_check)),
+                                     "build_query": list(spread(total))}
     return figures
 
 
