@@ -36,8 +36,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cargo_prm.atomic import write_text_atomic  # noqa: E402
 from urban.swingfree import OBS_DIM, SwingFreeSim, TaskConfig  # noqa: E402
 
+SELECTION_SEED = 12345  # checkpoint selection: in urban.seeds.SELECTION_SEEDS
+SHIELD_SEED = 5000  # shield distillation round r flies the tasks of seed SHIELD_SEED + r
 
-def evaluate(act, n_tasks: int = 200, seed: int = 12345, task: TaskConfig | None = None):
+
+def training_seeds(args: argparse.Namespace) -> list[int]:
+    """Every seed a run with ``args`` trains on (environments, demonstrations, DAgger,
+    cloning, shield distillation); all lie in ``urban.seeds.TRAINING_SEEDS`` (a test checks)."""
+    return ([args.seed, args.seed + 1000]
+            + [args.seed + 1001 + r for r in range(args.dagger)]
+            + [args.seed + r + 1 for r in range(args.dagger)]
+            + [SHIELD_SEED + r for r in range(args.shield_rounds)])
+
+
+def evaluate(act, n_tasks: int = 200, seed: int = SELECTION_SEED,
+             task: TaskConfig | None = None):
     """Fly ``n_tasks`` seeded tasks in one batch; success rate, violations, mean time."""
     task = task or TaskConfig()
     sim = SwingFreeSim(n_tasks, task=task)
@@ -58,15 +71,11 @@ def evaluate(act, n_tasks: int = 200, seed: int = 12345, task: TaskConfig | None
             "mean_time": float(np.mean(t_end[result == 1])) if np.any(result == 1) else None}
 
 
-def main(argv: list[str] | None = None) -> int:
-    import torch
-    from stable_baselines3 import SAC, TD3
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.noise import NormalActionNoise
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    return build_parser().parse_args(argv)
 
-    from urban.policy import TorchPolicy, export_sb3_actor
-    from urban.swingfree_env import SwingFreeVecEnv
 
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", choices=("sac", "td3", "td3bc"), default="td3bc",
                         help="td3bc: TD3 with a cloning term (needs --demos)")
@@ -111,6 +120,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="extra loss weight of the states where the shield intervened")
     parser.add_argument("--shield-epochs", type=int, default=3)
     parser.add_argument("--shield-lr", type=float, default=1e-4)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+    from stable_baselines3 import SAC, TD3
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from urban.policy import TorchPolicy, export_sb3_actor
+    from urban.swingfree_env import SwingFreeVecEnv
+
+    parser = build_parser()
     args = parser.parse_args(argv)
     out = args.out or Path(f"urban/policies/swingfree_{args.algo}")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -285,7 +307,7 @@ def distill_shield(best: dict, history: list[dict], args, hidden: list[int]) -> 
     for r in range(args.shield_rounds):
         t0 = time.time()
         sets.append(collect_shield_corrections(policy, args.shield_flights, TaskConfig(),
-                                               seed=5000 + r))
+                                               seed=SHIELD_SEED + r))
         steps += len(sets[-1].obs)
         obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
         label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),

@@ -24,6 +24,8 @@ MISSION_SUFFIXES = (".plan", ".waypoints", ".txt", ".kml", ".geojson")
 
 
 CONTROLLERS = ("rl", "rl-net", "pd", "pd+shield", "mpc")
+CONDITIONS = ("baseline", "long-hops", "moving-start", "wind-gusts", "heavy-load",
+              "pass-through", "near-limits")  # urban.conditions.CONDITIONS, without importing
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -83,24 +85,39 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.set_defaults(handler=run_plan)
 
     ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
-                        description="Fly seeded random point-to-point tasks with sensor and "
-                        "actuation noise and wind; print a table per controller and write a "
+                        description="Fly seeded random flights of one or every evaluation "
+                        "condition (urban/conditions.py) with sensor and actuation noise and "
+                        "wind; print a table per condition and controller and write a "
                         "picture of a typical flight.")
     ev.add_argument("--controller", choices=CONTROLLERS + ("all",), default="all",
                     help="rl: the learned policy behind its swing shield (urban/shield.py); "
                     "rl-net: the policy network alone; pd+shield: the naive PD behind the "
-                    "same shield; all: every one of them (default all)")
+                    "same shield; mpc: the CasADi plan flown by a tracker (rest-to-rest "
+                    "conditions only); all: every one of them (default all)")
+    ev.add_argument("--condition", choices=CONDITIONS + ("all",), default="baseline",
+                    help="task distribution (urban/conditions.py; default baseline: the "
+                    "shipped policy's training task with the 1 s dwell rule)")
+    ev.add_argument("--wind", type=non_negative_float, default=None,
+                    help="steady wind's maximum speed, m/s (default: the condition's, 1.5 "
+                    "or 3 for wind-gusts)")
     ev.add_argument("--tasks", type=positive_int, default=1000,
-                    help="number of random point-to-point flights per controller (default 1000)")
-    ev.add_argument("--seed", type=non_negative_int, default=0,
-                    help="seed of the task goals; the noise and wind use seed + 1 (default 0)")
+                    help="number of random flights per controller and condition "
+                    "(default 1000)")
+    ev.add_argument("--seed", type=non_negative_int, default=None,
+                    help="seed of the tasks, the same for every condition; the noise and wind "
+                    "use seed + 1 (default: each condition's first seed of --seeds)")
+    ev.add_argument("--seeds", choices=("report", "selection"), default="report",
+                    help="declared seed set (urban/seeds.py) the default seeds come from: "
+                    "report (the README's figures) or selection (choosing settings; "
+                    "default report)")
     ev.add_argument("--policy", type=Path,
                     help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
     ev.add_argument("--no-noise", action="store_true",
                     help="fly without sensor and actuation noise and wind (default: with)")
     ev.add_argument("--plot", type=Path, default=Path("controller_flight.png"),
-                    help="picture of a typical flight (.png; default controller_flight.png)")
-    ev.add_argument("--json", type=Path, help="also write the table as JSON (default: none)")
+                    help="picture of a typical flight of the last condition (.png; default "
+                    "controller_flight.png)")
+    ev.add_argument("--json", type=Path, help="also write the tables as JSON (default: none)")
     add_quiet_argument(ev)
     ev.set_defaults(handler=run_eval)
 
@@ -287,25 +304,67 @@ def _check_endpoint(world, point: np.ndarray, name: str) -> None:
 
 def run_eval(args: argparse.Namespace) -> int:
     import json
-    from dataclasses import replace
+    from dataclasses import asdict, replace
 
     from cargo_prm.atomic import write_text_atomic
     from cargo_prm.cli_args import progress_of
     from cargo_prm.outputs import OutputFiles
-    from urban.controllers import PDController
+    from urban.conditions import CONDITIONS as DECLARED
+    from urban.conditions import condition_task
     from urban.dynamics import QuadLoadParams
-    from urban.evaluation import fly, plot_flights
-    from urban.swingfree import SwingFreeSim, TaskConfig
+    from urban.evaluation import condition_tasks, plot_flights
+    from urban.seeds import condition_seed, seed_kind
 
+    assert DECLARED == CONDITIONS, "urban.cli.CONDITIONS must list urban.conditions'"
     if args.plot.suffix.lower() != ".png":
         raise InputError(f"plot output {args.plot} must end in .png")
     outputs = OutputFiles(plot=args.plot, json=args.json)  # checked before minutes of flying
-    task = TaskConfig() if not args.no_noise else replace(TaskConfig(), noisy=False)
-    params = QuadLoadParams()
-    offsets = SwingFreeSim(1, params, task).random_goals(args.tasks,
-                                                         np.random.default_rng(args.seed))
+    conditions = list(CONDITIONS) if args.condition == "all" else [args.condition]
     names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    if args.policy is not None and any(n in ("rl", "rl-net") for n in names):
+        from urban.policy import TorchPolicy
+
+        TorchPolicy.load(args.policy)  # a bad policy file is refused before any flying
+    params = QuadLoadParams()
     progress = progress_of(args)
+    report, last = {}, None
+    for condition in conditions:
+        task = condition_task(condition, args.wind)
+        if args.no_noise:
+            task = replace(task, noisy=False)
+        seed = (args.seed if args.seed is not None
+                else condition_seed(CONDITIONS.index(condition), args.seeds))
+        print(f"condition {condition}: {args.tasks} tasks, seed {seed} ({seed_kind(seed)} "
+              f"set), noise seed {seed + 1}", flush=True)
+        tasks = condition_tasks(args.tasks, task, params, seed)
+        results, optimum = _fly_controllers(names, tasks, seed, task, params, args, progress)
+        rows = [r.row(optimum) for r in results]
+        _print_table(condition, rows)
+        report[condition] = {"seed": seed, "seed_set": seed_kind(seed), "tasks": args.tasks,
+                             "task": {k: v for k, v in asdict(task).items()
+                                      if not k.startswith("w_")},
+                             "rows": rows}
+        last = (results, task, tasks)
+    with outputs:
+        if "json" in outputs:
+            write_text_atomic(outputs.staged("json"),
+                              json.dumps(report, indent=2, default=_json_default) + "\n")
+        results, task, tasks = last
+        plot_flights(outputs.staged("plot"), results, task.control_dt, tasks.goals[0],
+                     task.swing_bound)
+        outputs.commit()
+    for name in ("json", "plot"):
+        if name in outputs:
+            print(f"wrote     {outputs.targets[name]}")
+    return 0
+
+
+def _fly_controllers(names, tasks, seed, task, params, args, progress):
+    """Fly ``tasks`` with every controller of ``names``; the results and the reference time
+    of each task (NaN where none)."""
+    from urban.controllers import PDController
+    from urban.evaluation import fly
+
     results, optimum = [], None
     for name in names:
         if name in ("rl", "rl-net"):
@@ -318,38 +377,54 @@ def run_eval(args: argparse.Namespace) -> int:
         else:
             from urban.trajopt import TrajectoryTracker
 
-            controller = TrajectoryTracker(args.tasks, params, task)
+            if not _rest_to_rest(tasks):
+                print(f"skipping  {name}: it plans rest-to-rest flights from rest only",
+                      flush=True)
+                continue
+            controller = TrajectoryTracker(len(tasks), params, task)
         if name in ("rl", "pd+shield"):  # these fly behind the swing shield
             from urban.shield import SwingShield
 
             controller = SwingShield(controller, params, task, name=name)
-        print(f"flying {args.tasks} tasks with {name} ...", flush=True)
-        result = fly(controller, offsets, args.seed + 1, task, params, progress=progress)
+        print(f"flying {len(tasks)} tasks with {name} ...", flush=True)
+        result = fly(controller, tasks, seed + 1, task, params, progress=progress)
         if name == "mpc":
             optimum = np.array([tr.duration for tr in controller.trajectories])
         results.append(result)
-    rows = [r.row(optimum) for r in results]
-    print(f"{'controller':<10} {'success':>8} {'violations':>10} {'max swing':>10} "
-          f"{'residual':>9} {'time':>7} {'vs opt':>7} {'step':>9} {'solve':>9}")
+    return results, optimum
+
+
+def _rest_to_rest(tasks) -> bool:
+    from urban.dynamics import hover_state
+
+    return bool(np.allclose(tasks.states, hover_state(len(tasks)))
+                and not tasks.pass_through.any() and np.isinf(tasks.ceiling).all()
+                and np.isinf(tasks.floor).all())
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _print_table(condition: str, rows: list[dict]) -> None:
+    def fmt(value, spec):
+        return format(value, spec) if value is not None else "-"
+
+    print(f"{condition}:")
+    print(f"  {'controller':<10} {'success':>8} {'violations':>10} {'timeouts':>8} "
+          f"{'max swing':>10} {'residual':>9} {'time':>7} {'vs ref':>7} {'step':>9} "
+          f"{'solve':>9}")
     for row in rows:
-        def fmt(value, spec):
-            return format(value, spec) if value is not None else "-"
-        print(f"{row['controller']:<10} {row['success']:>8.1%} {row['violations']:>10d} "
-              f"{fmt(row['max_swing_deg'], '>8.2f')}deg {fmt(row['residual_swing_deg'], '>7.2f')}"
-              f"deg {fmt(row['time_to_goal_s'], '>6.2f')}s {fmt(row['time_vs_optimum'], '>7.2f')}"
+        print(f"  {row['controller']:<10} {row['success']:>8.1%} {row['violations']:>10d} "
+              f"{row['timeouts']:>8d} {fmt(row['max_swing_deg'], '>8.2f')}deg "
+              f"{fmt(row['residual_swing_deg'], '>7.2f')}deg "
+              f"{fmt(row['time_to_goal_s'], '>6.2f')}s {fmt(row['time_vs_optimum'], '>7.2f')}"
               f" {row['step_ms']:>7.3f}ms {fmt(row['solve_ms'], '>7.1f')}ms")
     for row in rows:
         if "shield_interventions" in row:
-            print(f"{row['controller']}: the shield replaced the controller's command in "
+            print(f"  {row['controller']}: the shield replaced the controller's command in "
                   f"{row['shield_interventions']:.2%} of the control steps")
-    with outputs:
-        if "json" in outputs:
-            write_text_atomic(outputs.staged("json"), json.dumps(rows, indent=2) + "\n")
-        plot_flights(outputs.staged("plot"), results, task.control_dt, offsets[0],
-                     task.swing_bound)
-        outputs.commit()
-    for name in ("json", "plot"):
-        if name in outputs:
-            print(f"wrote     {outputs.targets[name]}")
-    return 0
-

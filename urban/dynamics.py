@@ -69,6 +69,8 @@ class QuadLoadParams:
     drag_quad: float = 0.0  # kg/s, linear drag coefficient of the quadrotor
     drag_load: float = 0.0  # kg/s, linear drag coefficient of the load
     coupled: bool = True  # include the cable's pull on the quadrotor
+    # m_quad, m_load and cable_length may also be (B,) arrays: one value per robot of a batch
+    # (the task distribution's load and cable ranges); the kernel broadcasts them.
 
     @property
     def m_total(self) -> float:
@@ -104,11 +106,12 @@ def swing_angle(state: np.ndarray) -> np.ndarray:
 
 
 def load_position(state: np.ndarray, p: QuadLoadParams) -> np.ndarray:
-    return state[..., POS] + p.cable_length * state[..., CABLE]
+    return state[..., POS] + _column(p.cable_length) * state[..., CABLE]
 
 
 def load_velocity(state: np.ndarray, p: QuadLoadParams) -> np.ndarray:
-    return state[..., VEL] + p.cable_length * np.cross(state[..., OMEGA], state[..., CABLE])
+    return state[..., VEL] + _column(p.cable_length) * np.cross(state[..., OMEGA],
+                                                                state[..., CABLE])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -124,31 +127,39 @@ def derivatives(state: np.ndarray, a_sat: np.ndarray, p: QuadLoadParams,
                 wind: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Time derivative (B, 15) of the state and the cable tension (B,), newtons."""
     v, q, w, a_f = state[:, VEL], state[:, CABLE], state[:, OMEGA], state[:, ACC]
-    L, mq, ml, M = p.cable_length, p.m_quad, p.m_load, p.m_total
+    # per-robot masses and cable lengths ((B,) arrays) broadcast as columns against (B, 3)
+    L, mq, ml = _column(p.cable_length), _column(p.m_quad), _column(p.m_load)
+    M = mq + ml
     q_dot = _cross(w, q)
     v_load = v + L * q_dot
     air = 0.0 if wind is None else wind
     d_quad = -p.drag_quad * (v - air)
     d_load = -p.drag_load * (v_load - air)
-    q_dot2 = np.sum(q_dot * q_dot, axis=1)
+    q_dot2 = np.sum(q_dot * q_dot, axis=1, keepdims=True)
     if p.coupled:
         f_quad = M * (a_f + p.g * E3) + d_quad
-        tension = ((mq * np.sum(q * d_load, axis=1) - ml * np.sum(q * f_quad, axis=1)) / M
+        tension = ((mq * np.sum(q * d_load, axis=1, keepdims=True)
+                    - ml * np.sum(q * f_quad, axis=1, keepdims=True)) / M
                    + (mq * ml * L / M) * q_dot2)
-        v_dot = (f_quad + tension[:, None] * q) / mq - p.g * E3
+        v_dot = (f_quad + tension * q) / mq - p.g * E3
         w_dot = _cross(q, d_load / ml - f_quad / mq) / L
     else:
         v_dot = a_f + d_quad / mq
         rel = d_load / ml - p.g * E3 - v_dot
         w_dot = _cross(q, rel) / L
-        tension = ml * (-np.sum(q * rel, axis=1) + L * q_dot2)
+        tension = ml * (-np.sum(q * rel, axis=1, keepdims=True) + L * q_dot2)
     out = np.empty_like(state)
     out[:, POS] = v
     out[:, VEL] = v_dot
     out[:, CABLE] = q_dot
     out[:, OMEGA] = w_dot
     out[:, ACC] = (a_sat - a_f) / p.tau
-    return out, tension
+    return out, tension[:, 0]
+
+
+def _column(value):
+    """A scalar parameter as is, a per-robot (B,) array as a (B, 1) column."""
+    return value if np.ndim(value) == 0 else np.reshape(value, (-1, 1))
 
 
 def step(state: np.ndarray, a_cmd: np.ndarray, p: QuadLoadParams, dt: float = DEFAULT_DT,

@@ -1,5 +1,11 @@
 """Monte Carlo evaluation of swing-free controllers on seeded random tasks (with noise and
-wind), all tasks of a controller flown together as one batch."""
+wind), all tasks of a controller flown together as one batch.
+
+Success follows the task's rules (the dwell rule for at-rest arrivals, the pass-through rule,
+:mod:`urban.swingfree`); a bound violation is a swing past the bound at any physics step (5 ms),
+a slack cable or a band crossing; a time-out is a flight that neither arrived nor violated
+within the time limit. Time to goal is when the held stay in the success box began; residual
+swing is the swing then."""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ import numpy as np
 
 from cargo_prm.progress import Progress, resolve
 from urban.dynamics import QuadLoadParams
-from urban.swingfree import SwingFreeSim, TaskConfig
+from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
 
 
 @dataclass
@@ -26,16 +32,26 @@ class ControllerResult:
     history: np.ndarray  # (steps, 2) distance to goal and swing of task 0
     solve_s: float | None = None  # mean CasADi solve time per task
     intervention_rate: float | None = None  # share of flying steps a shield's command replaced
+    timeout: np.ndarray | None = None  # bool (n,): neither arrived nor violated in time
+    band_violation: np.ndarray | None = None  # bool (n,): crossed the ceiling or the floor
+    shield_stats: dict | None = None  # a shield's counts (see urban.shield.SwingShield)
 
     def row(self, optimum: np.ndarray | None) -> dict:
         ok = self.success
         ratio = None
-        if optimum is not None and ok.any():
-            ratio = float(np.nanmean(self.time_to_goal[ok] / optimum[ok]))
+        if optimum is not None:
+            both = ok & np.isfinite(optimum)
+            if both.any():
+                ratio = float(np.nanmean(self.time_to_goal[both] / optimum[both]))
+        timeouts = 0 if self.timeout is None else int(self.timeout.sum())
+        band = 0 if self.band_violation is None else int(self.band_violation.sum())
         return {
             "controller": self.name,
+            "tasks": int(len(ok)),
             "success": float(ok.mean()),
             "violations": int(self.violation.sum()),
+            "band_violations": band,
+            "timeouts": timeouts,
             "max_swing_deg": float(np.degrees(self.max_swing.max())),
             "mean_max_swing_deg": float(np.degrees(self.max_swing.mean())),
             "residual_swing_deg": float(np.degrees(np.nanmean(self.residual_swing[ok])))
@@ -46,37 +62,45 @@ class ControllerResult:
             "solve_ms": None if self.solve_s is None else self.solve_s * 1e3,
             **({} if self.intervention_rate is None
                else {"shield_interventions": self.intervention_rate}),
+            **({} if self.shield_stats is None else {"shield": self.shield_stats}),
         }
 
 
-def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
+def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
         params: QuadLoadParams, progress: Progress | None = None) -> ControllerResult:
-    """Fly every task in ``offsets`` (n, 3) with ``controller`` from rest at the origin.
+    """Fly every task of ``tasks`` (a :class:`urban.swingfree.Tasks`, or (n, 3) goal offsets
+    for rest-to-rest flights from rest) with ``controller``, each starting at the origin.
 
-    ``progress`` reports a planning controller's solves and the flights as they end (with the
-    simulated time, s).
+    A controller with ``reset`` is told the tasks: a planner (with ``solve_times``) gets
+    ``reset(index, tasks, progress=...)`` (or, for one that plans from rest only, the goal
+    offsets), others ``reset(index, offsets)`` or ``reset()``. ``progress`` reports a
+    planning controller's solves and the flights as they end (with the simulated time, s).
     """
-    n = len(offsets)
+    if not isinstance(tasks, Tasks):
+        tasks = Tasks.at_rest(tasks)
+    offsets = tasks.goals
+    n = len(tasks)
     sim = SwingFreeSim(n, params, task)
     rng = np.random.default_rng(seed)
-    obs = sim.reset(np.zeros((n, 3)), offsets, rng)
+    obs = sim.reset(np.zeros((n, 3)), offsets, rng, tasks=tasks)
     solve_s = None
     if hasattr(controller, "reset"):
         if hasattr(controller, "solve_times"):  # a planner: one solve per task, reported
-            controller.reset(np.arange(n), offsets, progress=progress)
+            given = tasks if getattr(controller, "takes_tasks", False) else offsets
+            controller.reset(np.arange(n), given, progress=progress)
         else:
             try:
                 controller.reset(np.arange(n), offsets)
             except TypeError:
                 controller.reset()
-    if getattr(controller, "solve_times", None):
-        solve_s = float(np.mean(controller.solve_times))
     done = np.zeros(n, dtype=bool)
     success = np.zeros(n, dtype=bool)
     violation = np.zeros(n, dtype=bool)
+    band = np.zeros(n, dtype=bool)
+    timeout = np.zeros(n, dtype=bool)
     t_goal = np.full(n, np.nan)
     residual = np.full(n, np.nan)
-    max_swing = np.zeros(n)
+    max_swing = sim.max_swing.copy()
     history = []
     act_time, calls = 0.0, 0
     shielded = hasattr(controller, "last_interventions")
@@ -97,8 +121,10 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
         new_ok, new_bad = ok & live, bad & live
         success |= new_ok
         violation |= new_bad
-        t_goal[new_ok] = sim.t[new_ok]
-        residual[new_ok] = sim.residual_swing()[new_ok]
+        band |= sim.band_violation & live
+        t_goal[new_ok] = sim.arrival_time()[new_ok]
+        residual[new_ok] = sim.entry_swing[new_ok]
+        timeout |= trunc & live & ~new_ok & ~new_bad
         finished = new_ok | new_bad | (trunc & live)
         done |= finished
         flights.update(int(np.count_nonzero(finished)),
@@ -107,10 +133,63 @@ def fly(controller, offsets: np.ndarray, seed: int, task: TaskConfig,
             history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
                             float(sim.residual_swing()[0])))
     flights.close()
+    if getattr(controller, "solve_times", None):
+        solve_s = float(np.mean(controller.solve_times))
     single = _single_robot_step_time(controller, obs[:1])
+    stats = controller.stats() if hasattr(controller, "stats") else None
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
                             single, act_time / max(calls, 1), np.asarray(history), solve_s,
-                            replaced / max(flying, 1) if shielded else None)
+                            replaced / max(flying, 1) if shielded else None, timeout, band,
+                            stats)
+
+
+def switch_states(n: int, task: TaskConfig, params: QuadLoadParams, rng: np.random.Generator,
+                  hop: tuple[float, float] = (5.0, 20.0)) -> np.ndarray:
+    """(n, 15) states as an executive leaves them at a waypoint switch, relative to the
+    vehicle's position: the naive PD behind the swing shield (a model-based guidance law that
+    depends on no trained weights) flies from rest towards a pass-through waypoint ``hop``
+    metres away (uniform; direction as the task's goals) in ``task``'s noise and wind, and the
+    state is taken at the control step it enters the waypoint's radius (the executive's
+    switch). The few flights that never get there are flown again with fresh waypoints."""
+    from dataclasses import replace
+
+    from urban.controllers import PDController
+    from urban.shield import SwingShield
+
+    chain = replace(task, pass_fraction=1.0, moving_fraction=0.0, min_distance=hop[0],
+                    max_distance=hop[1], near_limit_fraction=0.0, dwell=0.0)
+    out = np.empty((0, 15))
+    while len(out) < n:
+        m = n - len(out)
+        sim = SwingFreeSim(m, params, chain)
+        tasks = sim.draw_tasks(m, rng)
+        obs = sim.reset(np.zeros((m, 3)), tasks.goals, rng, tasks=tasks)
+        guide = SwingShield(PDController(a_max=chain.action_scale), params, chain)
+        done = np.zeros(m, dtype=bool)
+        caught = np.full((m, 15), np.nan)
+        while not done.all():
+            actions = guide.act(obs)
+            actions[done] = 0.0
+            obs, _, ok, bad, trunc = sim.step(actions)
+            new = ok & ~done
+            caught[new] = sim.state[new]
+            done |= ok | bad | trunc
+        got = caught[np.isfinite(caught[:, 0])]
+        got[:, 0:3] = 0.0
+        out = np.concatenate([out, got])
+    return out[:n]
+
+
+def condition_tasks(n: int, task: TaskConfig, params: QuadLoadParams, seed: int,
+                    switch_share: float = 0.5) -> Tasks:
+    """The ``n`` tasks of seed ``seed`` in ``task``'s distribution; where the task starts in
+    motion, the first ``switch_share`` of them start instead from :func:`switch_states`."""
+    rng = np.random.default_rng(seed)
+    tasks = SwingFreeSim(1, params, task).draw_tasks(n, rng)
+    if task.moving_fraction > 0 and switch_share > 0:
+        k = int(round(switch_share * n))
+        tasks.states[:k] = switch_states(k, task, params, rng)
+    return tasks
 
 
 def _single_robot_step_time(controller, obs: np.ndarray, repeats: int = 200) -> float:

@@ -14,8 +14,45 @@ commanded acceleration / ``action_scale`` (2 m/s^2: swing-free flight never need
 smaller range keeps exploration from slinging the load). Control period 0.05 s (10 physics
 steps of 5 ms).
 
+Extended observation (``TaskConfig.obs_extras``, 18 entries: the 15 above, then the arrival
+kind (1 pass-through, 0 at rest), the headroom from the quadrotor to the ceiling and the height
+of the load above the floor, each clipped to [0, 10] m and divided by 10 m; an unbounded side
+reads 1). Those three are exact (the executive knows the waypoint's kind and the band); the
+noise of the first 15 is drawn as before, so the baseline's random streams are unchanged.
+
+The task distribution (:class:`TaskConfig`, one preset per evaluation condition in
+:mod:`urban.conditions`; the defaults are the ``baseline`` the shipped policy was trained on):
+
+* goals: a random direction (vertical component scaled by ``vertical_fraction``) at a distance
+  uniform in [``min_distance``, ``max_distance``] (2-15 m baseline, up to 60 m long hops);
+* starts (:func:`draw_start_states`): with probability ``moving_fraction`` the vehicle moves:
+  velocity uniform in direction (vertical share ``vertical_fraction``) with speed uniform in
+  [0, ``start_speed_max``] (up to the cruise speed); the load swings as a small pendulum in a
+  random vertical plane with amplitude uniform in [0, ``start_swing_max``] (under the bound)
+  and a uniform phase (angle A cos(phase), rate -A w0 sin(phase), w0 the coupled pendulum's
+  frequency); the achieved acceleration uniform in the ball of radius ``start_acc_max``.
+  The evaluation adds states as an executive leaves them at a waypoint switch
+  (:func:`urban.evaluation.switch_states`). Otherwise the vehicle starts at rest;
+* arrival: with probability ``pass_fraction`` a goal is a pass-through waypoint (success as soon
+  as the quadrotor is within ``pass_radius`` with the swing under the bound and the speed at
+  most ``cruise_speed``), else a delivery at rest (within ``goal_radius``, speed under
+  ``success_speed``, swing under ``success_swing``, held for ``dwell`` seconds in a row;
+  the arrival time is when that held stay began);
+* wind: a steady wind uniform in speed up to ``wind_max`` (mostly horizontal) plus, where
+  ``gust_std`` > 0, an Ornstein-Uhlenbeck gust per axis (stationary standard deviation
+  ``gust_std``, half that vertically, correlation time ``gust_tau``; sampled exactly at the
+  control period: w <- w e^(-dt/tau) + std sqrt(1 - e^(-2 dt/tau)) N(0, 1)), held over the
+  physics steps of a control period;
+* load and cable: uniform in ``load_range`` (kg) and ``cable_range`` (m) per flight where set;
+  the policy does not observe them (it must be robust to them), the simulator flies them;
+* altitude band: with probability ``near_limit_fraction`` the goal lies just under a ceiling
+  (the quadrotor's height limit ``limit_gap`` above the goal) or just over a floor (the load's
+  lowest height the same gap under the load's rest position at the goal), half each;
+  crossing it is a violation (``band_violation``).
+
 Success: within ``goal_radius`` of the goal with speed under ``success_speed`` and swing under
-``success_swing``; it ends the episode unless ``terminate_on_success`` is off (training: the
+``success_swing`` (or the pass-through and dwell rules above); it ends the episode unless
+``terminate_on_success`` is off (training: the
 agent then collects ``w_goal`` per step while it stays there, so arriving early pays and no
 reward term tempts it to end or to avoid ending the episode). The episode ends (a violation)
 when the swing exceeds ``swing_bound`` (default 10 degrees) or the cable goes slack; it is
@@ -34,6 +71,7 @@ from urban.dynamics import (
     ACC,
     CABLE,
     DEFAULT_DT,
+    E3,
     OMEGA,
     POS,
     VEL,
@@ -44,7 +82,9 @@ from urban.dynamics import (
 )
 
 OBS_DIM = 15
+OBS_EXTRA_DIM = 18  # with TaskConfig.obs_extras: arrival kind, ceiling headroom, floor clearance
 ACT_DIM = 3
+LIMIT_SCALE = 10.0  # m: headroom and clearance observed up to this, divided by it
 POS_SCALE, VEL_SCALE, RATE_SCALE, ACC_SCALE = 10.0, 5.0, 3.0, 2.0
 
 
@@ -112,6 +152,92 @@ class TaskConfig:
     soft_bound: float | None = None  # training: the excess cost starts here (a safety margin)
     terminate_on_success: bool = True
     terminate_on_violation: bool = True
+    # the chained-flight task (defaults: the baseline, rest to rest from rest)
+    cruise_speed: float = 3.0  # m/s, the executive's cruise speed
+    moving_fraction: float = 0.0  # share of flights that start in motion
+    start_speed_max: float = 0.0  # m/s
+    start_swing_max: float = 0.0  # rad, swing amplitude of a moving start (under swing_bound)
+    start_acc_max: float = 0.0  # m/s^2, achieved acceleration of a moving start
+    pass_fraction: float = 0.0  # share of pass-through goals
+    pass_radius: float = 1.0  # m, a pass-through waypoint's radius (the SITL's acceptance)
+    dwell: float = 0.0  # s, an at-rest arrival must hold its success conditions this long
+    gust_std: float = 0.0  # m/s, stationary std of the Ornstein-Uhlenbeck gusts (horizontal)
+    gust_tau: float = 2.0  # s, their correlation time
+    load_range: tuple[float, float] | None = None  # kg, per flight (None: the params' load)
+    cable_range: tuple[float, float] | None = None  # m, per flight
+    near_limit_fraction: float = 0.0  # share of goals next to a ceiling or a floor
+    limit_gap: tuple[float, float] = (0.5, 2.0)  # m, the goal's distance to that limit
+    obs_extras: bool = False  # observe arrival kind and band limits (OBS_EXTRA_DIM entries)
+
+    @property
+    def obs_dim(self) -> int:
+        return OBS_EXTRA_DIM if self.obs_extras else OBS_DIM
+
+
+@dataclass
+class Tasks:
+    """Per-flight task draws for n flights (ENU, metres, seconds): goal offsets from the start
+    position (n, 3), start states relative to the start position (n, 15), pass-through flags
+    (n,), ceiling for the quadrotor and floor for the load (n,) relative to the start height
+    (+inf / -inf: none), load masses and cable lengths (n,) (NaN: the params' values)."""
+
+    goals: np.ndarray
+    states: np.ndarray
+    pass_through: np.ndarray
+    ceiling: np.ndarray
+    floor: np.ndarray
+    load: np.ndarray
+    cable: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.goals)
+
+    def subset(self, index) -> Tasks:
+        return Tasks(*(getattr(self, f)[index] for f in
+                       ("goals", "states", "pass_through", "ceiling", "floor", "load", "cable")))
+
+    @classmethod
+    def at_rest(cls, goals: np.ndarray) -> Tasks:
+        """Rest-to-rest deliveries to ``goals`` (n, 3), no band, nominal load."""
+        goals = np.atleast_2d(np.asarray(goals, dtype=float))
+        n = len(goals)
+        return cls(goals, hover_state(n), np.zeros(n, dtype=bool), np.full(n, np.inf),
+                   np.full(n, -np.inf), np.full(n, np.nan), np.full(n, np.nan))
+
+
+def draw_start_states(n: int, task: TaskConfig, params: QuadLoadParams,
+                      rng: np.random.Generator, cable: np.ndarray | None = None) -> np.ndarray:
+    """(n, 15) start states relative to the start position, as the module docstring states:
+    at rest, or (probability ``moving_fraction``) moving with a swinging load. ``cable`` (n,)
+    gives per-flight cable lengths (m) for the pendulum frequency."""
+    states = hover_state(n)
+    if task.moving_fraction <= 0.0:
+        return states
+    moving = rng.random(n) < task.moving_fraction
+    d = rng.normal(size=(n, 3))
+    d[:, 2] *= task.vertical_fraction
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    speed = rng.uniform(0.0, task.start_speed_max, n)
+    amplitude = rng.uniform(0.0, task.start_swing_max, n)
+    phase = rng.uniform(0.0, 2 * np.pi, n)
+    azimuth = rng.uniform(0.0, 2 * np.pi, n)
+    acc = rng.normal(size=(n, 3))
+    acc /= np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-9)
+    acc *= task.start_acc_max * rng.random((n, 1)) ** (1 / 3)  # uniform in the ball
+    length = params.cable_length if cable is None else np.where(np.isnan(cable),
+                                                                params.cable_length, cable)
+    w0 = np.sqrt(params.m_total * params.g / (params.m_quad * length))
+    angle = amplitude * np.cos(phase)
+    rate = -amplitude * w0 * np.sin(phase)
+    plane = np.c_[np.cos(azimuth), np.sin(azimuth), np.zeros(n)]  # swing direction
+    q = np.sin(angle)[:, None] * plane - np.cos(angle)[:, None] * E3
+    axis = np.c_[-plane[:, 1], plane[:, 0], np.zeros(n)]  # dq/dt = w x q along the plane
+    omega = -rate[:, None] * axis  # (w x q) = rate * d q / d angle for this axis
+    states[moving, VEL] = (d * speed[:, None])[moving]
+    states[moving, CABLE] = q[moving]
+    states[moving, OMEGA] = omega[moving]
+    states[moving, ACC] = acc[moving]
+    return states
 
 
 @dataclass
@@ -126,43 +252,115 @@ class SwingFreeSim:
         if self.task.noisy:
             self.params = replace(self.params, drag_quad=self.task.drag_quad,
                                   drag_load=self.task.drag_load)
-        self.state = hover_state(self.batch)
-        self.goal = np.zeros((self.batch, 3))
-        self.wind = np.zeros((self.batch, 3))
-        self.bias = np.zeros((self.batch, 3))
-        self.t = np.zeros(self.batch)
-        self.prev_dist = np.zeros(self.batch)
-        self.min_tension = np.full(self.batch, np.inf)
-        self.max_swing = np.zeros(self.batch)
+        b = self.batch
+        self.state = hover_state(b)
+        self.goal = np.zeros((b, 3))
+        self.wind = np.zeros((b, 3))
+        self.gust = np.zeros((b, 3))
+        self.bias = np.zeros((b, 3))
+        self.t = np.zeros(b)
+        self.prev_dist = np.zeros(b)
+        self.min_tension = np.full(b, np.inf)
+        self.max_swing = np.zeros(b)
+        self.pass_through = np.zeros(b, dtype=bool)
+        self.ceiling = np.full(b, np.inf)  # absolute z of the quadrotor's ceiling
+        self.floor = np.full(b, -np.inf)  # absolute z under which the load must not go
+        self.m_load = np.full(b, float(self.params.m_load))
+        self.cable = np.full(b, float(self.params.cable_length))
+        self.since = np.full(b, np.nan)  # when the current stay inside the success box began
+        self.entry_swing = np.full(b, np.nan)  # swing when it began (rad)
+        self.band_violation = np.zeros(b, dtype=bool)  # in the last step
+        self.swing_violation = np.zeros(b, dtype=bool)  # in the last step
+        self._per_flight = (self.task.load_range is not None
+                            or self.task.cable_range is not None)
         self.rng = np.random.default_rng(0)
 
     # ------------------------------------------------------------------ tasks
     def random_goals(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """(n, 3) goal offsets: random directions, mostly horizontal, 2-15 m away."""
+        """(n, 3) goal offsets: random directions, mostly horizontal, ``min_distance`` to
+        ``max_distance`` away."""
         d = rng.normal(size=(n, 3))
         d[:, 2] *= self.task.vertical_fraction
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         r = rng.uniform(self.task.min_distance, self.task.max_distance, size=(n, 1))
         return d * r
 
+    def draw_tasks(self, n: int, rng: np.random.Generator) -> Tasks:
+        """n flights of this task's distribution (module docstring). The goals are drawn first
+        and exactly as :meth:`random_goals` does; the rest only where the task asks for it,
+        so the baseline's random stream is that of the rest-to-rest task."""
+        c = self.task
+        tasks = Tasks.at_rest(self.random_goals(n, rng))
+        if c.load_range is not None:
+            tasks.load = rng.uniform(*c.load_range, n)
+        if c.cable_range is not None:
+            tasks.cable = rng.uniform(*c.cable_range, n)
+        if c.moving_fraction > 0:
+            tasks.states = draw_start_states(n, c, self.params, rng, tasks.cable)
+        if c.pass_fraction > 0:
+            tasks.pass_through = rng.random(n) < c.pass_fraction
+        if c.near_limit_fraction > 0:
+            near = rng.random(n) < c.near_limit_fraction
+            ceiling = rng.random(n) < 0.5
+            gap = rng.uniform(*c.limit_gap, n)
+            cable = np.where(np.isnan(tasks.cable), self.params.cable_length, tasks.cable)
+            goal_z = tasks.goals[:, 2]
+            tasks.ceiling = np.where(near & ceiling, goal_z + gap, np.inf)
+            tasks.floor = np.where(near & ~ceiling, goal_z - cable - gap, -np.inf)
+            # a start above the ceiling or with its load under the floor is no task: the start
+            # then lies on the limit's far side of the goal, and the band is moved past it
+            start_z = tasks.states[:, 2]
+            tasks.ceiling = np.maximum(tasks.ceiling, start_z + gap)
+            tasks.floor = np.minimum(tasks.floor, start_z - cable - gap)
+        return tasks
+
     def reset(self, starts: np.ndarray, goals: np.ndarray, rng: np.random.Generator,
-              index: np.ndarray | None = None) -> np.ndarray:
-        """Start robots ``index`` (default all) at rest at ``starts`` with targets ``goals``."""
+              index: np.ndarray | None = None, tasks: Tasks | None = None) -> np.ndarray:
+        """Start robots ``index`` (default all) at ``starts`` (ENU, m) with targets ``goals``:
+        at rest with the nominal load, or as ``tasks`` (drawn by :meth:`draw_tasks`, one row
+        per robot of ``index``) says: start state relative to ``starts``, arrival kind, band
+        limits relative to the start height, load and cable."""
         idx = np.arange(self.batch) if index is None else np.asarray(index)
         self.rng = rng
-        self.state[idx] = hover_state(len(idx), starts)
+        n = len(idx)
+        starts = np.broadcast_to(np.asarray(starts, dtype=float), (n, 3))
+        if tasks is None:
+            tasks = Tasks.at_rest(np.asarray(goals, dtype=float) - starts)
+        state = tasks.states.copy()
+        state[:, POS] += starts
+        self.state[idx] = state
         self.goal[idx] = goals
+        self.pass_through[idx] = tasks.pass_through
+        self.ceiling[idx] = starts[:, 2] + tasks.ceiling
+        self.floor[idx] = starts[:, 2] + tasks.floor
+        self.m_load[idx] = np.where(np.isnan(tasks.load), self.params.m_load, tasks.load)
+        self.cable[idx] = np.where(np.isnan(tasks.cable), self.params.cable_length,
+                                   tasks.cable)
         if self.task.noisy:
-            w = rng.normal(size=(len(idx), 3))
+            w = rng.normal(size=(n, 3))
             w[:, 2] *= 0.1
             w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-9)
-            self.wind[idx] = w * rng.uniform(0, self.task.wind_max, (len(idx), 1))
-            self.bias[idx] = rng.uniform(-self.task.act_bias, self.task.act_bias, (len(idx), 3))
+            self.wind[idx] = w * rng.uniform(0, self.task.wind_max, (n, 1))
+            self.bias[idx] = rng.uniform(-self.task.act_bias, self.task.act_bias, (n, 3))
+            if self.task.gust_std > 0:  # from the gusts' stationary distribution
+                self.gust[idx] = rng.normal(size=(n, 3)) * self._gust_sigma()
         self.t[idx] = 0.0
-        self.prev_dist[idx] = np.linalg.norm(goals - starts, axis=1)
+        self.prev_dist[idx] = np.linalg.norm(goals - state[:, POS], axis=1)
         self.min_tension[idx] = np.inf
-        self.max_swing[idx] = 0.0
+        self.max_swing[idx] = swing_angle(state)
+        self.since[idx] = np.nan
+        self.entry_swing[idx] = np.nan
         return self.observe()[idx]
+
+    def _gust_sigma(self) -> np.ndarray:
+        return self.task.gust_std * np.array([1.0, 1.0, 0.5])
+
+    def flown_params(self) -> QuadLoadParams:
+        """The parameters the physics flies: per-robot load and cable where the task varies
+        them (the controllers are not told)."""
+        if not self._per_flight:
+            return self.params
+        return replace(self.params, m_load=self.m_load, cable_length=self.cable)
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
@@ -173,28 +371,49 @@ class SwingFreeSim:
                           [c.cable_noise] * 3, [c.rate_noise / RATE_SCALE] * 3,
                           [c.acc_noise / ACC_SCALE] * 3]
             obs = obs + self.rng.normal(size=obs.shape) * sigma
+        if self.task.obs_extras:
+            s = self.state
+            load_z = s[:, 2] + self.cable * s[:, 8]
+            headroom = np.clip(self.ceiling - s[:, 2], 0.0, LIMIT_SCALE) / LIMIT_SCALE
+            clearance = np.clip(load_z - self.floor, 0.0, LIMIT_SCALE) / LIMIT_SCALE
+            obs = np.concatenate([obs, self.pass_through[:, None].astype(float),
+                                  headroom[:, None], clearance[:, None]], axis=1)
         return obs.astype(np.float32)
 
     # ------------------------------------------------------------------ stepping
     def step(self, actions: np.ndarray):
         """Advance all robots one control period.
 
-        Returns ``obs (B, 12), reward (B,), success (B,), violation (B,), truncated (B,)``.
-        ``violation`` covers swings past the bound and slack cables.
+        Returns ``obs (B, obs_dim), reward (B,), success (B,), violation (B,), truncated
+        (B,)``. ``violation`` covers swings past the bound at any physics step, slack cables
+        and (with band limits) the quadrotor over its ceiling or the load under its floor.
         """
-        c, p = self.task, self.params
+        c = self.task
+        p = self.flown_params()
         a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0) * c.action_scale
         if c.noisy:
             a = a * (1.0 + c.act_noise * self.rng.normal(size=a.shape)) + self.bias
+        wind = None
+        if c.noisy:
+            wind = self.wind
+            if c.gust_std > 0:
+                decay = np.exp(-c.control_dt / c.gust_tau)
+                self.gust = (self.gust * decay + self._gust_sigma() * np.sqrt(1 - decay ** 2)
+                             * self.rng.normal(size=self.gust.shape))
+                wind = self.wind + self.gust
         substeps = int(round(c.control_dt / c.physics_dt))
         slack = np.zeros(self.batch, dtype=bool)
+        band = np.zeros(self.batch, dtype=bool)
         swing = np.zeros(self.batch)
+        limited = bool(np.isfinite(self.ceiling).any() or np.isfinite(self.floor).any())
         for _ in range(substeps):
-            self.state, tension = step(self.state, a, p, c.physics_dt,
-                                       self.wind if c.noisy else None)
+            self.state, tension = step(self.state, a, p, c.physics_dt, wind)
             slack |= tension <= 0
             self.min_tension = np.minimum(self.min_tension, tension)
             swing = np.maximum(swing, swing_angle(self.state))
+            if limited:
+                load_z = self.state[:, 2] + self.cable * self.state[:, 8]
+                band |= (self.state[:, 2] > self.ceiling) | (load_z < self.floor)
         self.max_swing = np.maximum(self.max_swing, swing)
         self.t += c.control_dt
         s = self.state
@@ -202,9 +421,21 @@ class SwingFreeSim:
         speed = np.linalg.norm(s[:, VEL], axis=1)
         now_swing = swing_angle(s)
         rate = np.linalg.norm(np.cross(s[:, OMEGA], s[:, CABLE]), axis=1)
-        success = (dist < c.goal_radius) & (speed < c.success_speed) & (now_swing < c.success_swing)
-        violation = (swing > c.swing_bound) | slack
+        at_rest = (dist < c.goal_radius) & (speed < c.success_speed) & (now_swing < c.success_swing)
+        passing = (dist < c.pass_radius) & (speed <= c.cruise_speed) & (now_swing < c.swing_bound)
+        inside = np.where(self.pass_through, passing, at_rest)
+        entered = inside & np.isnan(self.since)
+        self.since[entered] = self.t[entered]
+        self.entry_swing[entered] = now_swing[entered]
+        self.since[~inside] = np.nan
+        self.entry_swing[~inside] = np.nan
+        held = self.t - np.nan_to_num(self.since, nan=np.inf) >= c.dwell - 1e-9
+        success = inside & (self.pass_through | held)
+        self.swing_violation = swing > c.swing_bound
+        self.band_violation = band
+        violation = self.swing_violation | slack | band
         success &= ~violation
+        inside &= ~violation
         truncated = (self.t >= c.time_limit - 1e-9) & ~violation
         if c.terminate_on_success:
             truncated &= ~success
@@ -214,16 +445,20 @@ class SwingFreeSim:
                   - c.w_action * np.sum((a / c.action_scale) ** 2, axis=1)
                   - c.w_time
                   - 0.05 * np.where(dist < 2.0, speed, 0.0)
-                  + c.w_goal * success)
+                  + c.w_goal * inside)
         if c.terminate_on_violation:
             reward = reward - c.penalty * violation
         else:  # training: keep flying, pay for every bit of swing past the bound
             soft = c.swing_bound if c.soft_bound is None else c.soft_bound
             excess = np.maximum(swing - soft, 0.0) / c.swing_bound
-            reward = reward - c.w_excess * (excess + (excess > 0))
-            violation = slack
+            reward = reward - c.w_excess * (excess + (excess > 0)) - c.penalty * band
+            violation = slack | band
         self.prev_dist = dist
         return self.observe(), reward.astype(np.float32), success, violation, truncated
+
+    def arrival_time(self) -> np.ndarray:
+        """(B,) time (s) the current stay inside the success box began (NaN: outside)."""
+        return self.since.copy()
 
     def residual_swing(self) -> np.ndarray:
         return swing_angle(self.state)

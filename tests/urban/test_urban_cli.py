@@ -117,7 +117,7 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     code, out, err = run(capsys, "urban", "eval-controller", "--controller", "all", "--tasks",
                          "6", "--plot", str(plot), "--json", str(table))
     assert code == 0, err
-    rows = json.loads(table.read_text())
+    rows = json.loads(table.read_text())["baseline"]["rows"]
     assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc"]
     mpc = rows[4]
     assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
@@ -130,6 +130,26 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     code, _, err = run(capsys, "urban", "eval-controller", "--policy", str(tmp_path / "none"),
                        "--controller", "rl", "--tasks", "2", "--plot", str(plot))
     assert code == 2 and "needs" in one_line(err)
+
+
+def test_eval_controller_conditions_wind_and_declared_seeds(tmp_path, capsys):
+    plot, table = tmp_path / "flight.png", tmp_path / "eval.json"
+    code, out, err = run(capsys, "urban", "eval-controller", "--condition", "moving-start",
+                         "--controller", "rl-net", "--tasks", "4", "--seeds", "selection",
+                         "--wind", "2.5", "--plot", str(plot), "--json", str(table))
+    assert code == 0, err
+    report = json.loads(table.read_text())
+    entry = report["moving-start"]
+    assert entry["seed_set"] == "selection" and entry["task"]["wind_max"] == 2.5
+    row = entry["rows"][0]
+    assert row["tasks"] == 4 and {"timeouts", "band_violations", "violations"} <= set(row)
+    code, out, err = run(capsys, "urban", "eval-controller", "--condition", "pass-through",
+                         "--controller", "mpc", "--tasks", "2", "--seed", "7",
+                         "--plot", str(plot), "--json", str(table))
+    assert code == 0, err
+    assert "(training set)" in out
+    code, _, err = run(capsys, "urban", "eval-controller", "--wind", "-1", "--tasks", "2")
+    assert code == 2
 
 
 def test_geodetic_point_amsl_hint_outside_scene_and_early_output_check(tmp_path, capsys):
