@@ -426,5 +426,9 @@ def _print_table(condition: str, rows: list[dict]) -> None:
               f" {row['step_ms']:>7.3f}ms {fmt(row['solve_ms'], '>7.1f')}ms")
     for row in rows:
         if "shield_interventions" in row:
+            shield = row.get("shield", {})
             print(f"  {row['controller']}: the shield replaced the controller's command in "
-                  f"{row['shield_interventions']:.2%} of the control steps")
+                  f"{row['shield_interventions']:.2%} of the control steps; in "
+                  f"{shield.get('fallback_share', 0.0):.0%} of those no candidate was "
+                  f"forecast under its threshold ({shield.get('unverified_share', 0.0):.0%}"
+                  " not even the recovery command): the margin kept the bound there")

@@ -135,8 +135,8 @@ def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
     flights.close()
     if getattr(controller, "solve_times", None):
         solve_s = float(np.mean(controller.solve_times))
+    stats = controller.stats() if hasattr(controller, "stats") else None  # before the timing
     single = _single_robot_step_time(controller, obs[:1])
-    stats = controller.stats() if hasattr(controller, "stats") else None
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
                             single, act_time / max(calls, 1), np.asarray(history), solve_s,
                             replaced / max(flying, 1) if shielded else None, timeout, band,

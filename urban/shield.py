@@ -56,6 +56,8 @@ class SwingShield:
     name: str = "rl"
     steps: int = 0  # robot-steps seen
     interventions: int = 0  # robot-steps whose command the shield replaced
+    fallbacks: int = 0  # of those: no blend was forecast under the threshold (recovery flown)
+    unverified: int = 0  # of those: the recovery's own forecast was not under it either
     last_interventions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     last_policy_actions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
@@ -108,7 +110,20 @@ class SwingShield:
             open_ = open_[~safe]
             if not open_.size:
                 break
+        if open_.size:  # flown on the margin alone: counted, and the recovery's forecast too
+            self.fallbacks += open_.size
+            self.unverified += int(np.sum(self.forecast(state[open_], recovery[open_])
+                                          > limit))
         return chosen
+
+    def stats(self) -> dict:
+        """Counts since the shield was made: robot-steps, interventions, and of those the
+        fallbacks (no candidate forecast under the threshold) and the unverified ones (not
+        even the recovery command's forecast under it)."""
+        return {"steps": self.steps, "interventions": self.interventions,
+                "fallbacks": self.fallbacks, "unverified": self.unverified,
+                "fallback_share": self.fallbacks / max(self.interventions, 1),
+                "unverified_share": self.unverified / max(self.interventions, 1)}
 
     def reset(self, *args, **kwargs) -> None:
         if hasattr(self.policy, "reset"):
