@@ -89,11 +89,17 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "condition (urban/conditions.py) with sensor and actuation noise and "
                         "wind; print a table per condition and controller and write a "
                         "picture of a typical flight.")
-    ev.add_argument("--controller", choices=CONTROLLERS + ("all",), default="all",
+    ev.add_argument("--controller", type=_controllers, default=list(CONTROLLERS),
+                    metavar="|".join(CONTROLLERS + ("all",)),
                     help="rl: the learned policy behind its swing shield (urban/shield.py); "
                     "rl-net: the policy network alone; pd+shield: the naive PD behind the "
-                    "same shield; mpc: the CasADi plan flown by a tracker (rest-to-rest "
-                    "conditions only); all: every one of them (default all)")
+                    "same shield; mpc: a CasADi plan within 60%% of the bound flown by a "
+                    "tracker (rest-to-rest conditions only); several separated by commas; "
+                    "all: every one of them (default all)")
+    ev.add_argument("--reference-tasks", type=non_negative_int, default=100,
+                    help="the first N tasks of each condition get a CasADi minimum-time plan "
+                    "with the full swing bound, the time reference (flights from rest only; "
+                    "default 100)")
     ev.add_argument("--condition", choices=CONDITIONS + ("all",), default="baseline",
                     help="task distribution (urban/conditions.py; default baseline: the "
                     "shipped policy's training task with the 1 s dwell rule)")
@@ -302,6 +308,15 @@ def _check_endpoint(world, point: np.ndarray, name: str) -> None:
                          "load; move it away")
 
 
+def _controllers(text: str) -> list[str]:
+    names = list(CONTROLLERS) if text == "all" else [n.strip() for n in text.split(",")]
+    bad = [n for n in names if n not in CONTROLLERS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown controller {', '.join(bad) or text!r}; "
+                                         f"choose from {', '.join(CONTROLLERS)} or all")
+    return names
+
+
 def run_eval(args: argparse.Namespace) -> int:
     import json
     from dataclasses import asdict, replace
@@ -320,7 +335,7 @@ def run_eval(args: argparse.Namespace) -> int:
         raise InputError(f"plot output {args.plot} must end in .png")
     outputs = OutputFiles(plot=args.plot, json=args.json)  # checked before minutes of flying
     conditions = list(CONDITIONS) if args.condition == "all" else [args.condition]
-    names = list(CONTROLLERS) if args.controller == "all" else [args.controller]
+    names = args.controller
     if args.policy is not None and any(n in ("rl", "rl-net") for n in names):
         from urban.policy import TorchPolicy
 
@@ -337,10 +352,20 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"condition {condition}: {args.tasks} tasks, seed {seed} ({seed_kind(seed)} "
               f"set), noise seed {seed + 1}", flush=True)
         tasks = condition_tasks(args.tasks, task, params, seed)
-        results, optimum = _fly_controllers(names, tasks, seed, task, params, args, progress)
-        rows = [r.row(optimum) for r in results]
+        reference = np.full(args.tasks, np.nan)
+        k = min(args.reference_tasks, args.tasks)
+        if k:
+            from urban.mpc import reference_times
+
+            reference[:k] = reference_times(tasks.subset(slice(0, k)), task, params,
+                                            progress=progress)
+            print(f"reference {int(np.isfinite(reference).sum())} of the first {k} tasks "
+                  "planned (CasADi, full swing bound)", flush=True)
+        results = _fly_controllers(names, tasks, seed, task, params, args, progress)
+        rows = [r.row(reference) for r in results]
         _print_table(condition, rows)
         report[condition] = {"seed": seed, "seed_set": seed_kind(seed), "tasks": args.tasks,
+                             "reference_tasks": int(np.isfinite(reference).sum()),
                              "task": {k: v for k, v in asdict(task).items()
                                       if not k.startswith("w_")},
                              "rows": rows}
@@ -360,12 +385,11 @@ def run_eval(args: argparse.Namespace) -> int:
 
 
 def _fly_controllers(names, tasks, seed, task, params, args, progress):
-    """Fly ``tasks`` with every controller of ``names``; the results and the reference time
-    of each task (NaN where none)."""
+    """Fly ``tasks`` with every controller of ``names``; their results."""
     from urban.controllers import PDController
     from urban.evaluation import fly
 
-    results, optimum = [], None
+    results = []
     for name in names:
         if name in ("rl", "rl-net"):
             from urban.policy import DEFAULT_POLICY, TorchPolicy
@@ -387,11 +411,8 @@ def _fly_controllers(names, tasks, seed, task, params, args, progress):
 
             controller = SwingShield(controller, params, task, name=name)
         print(f"flying {len(tasks)} tasks with {name} ...", flush=True)
-        result = fly(controller, tasks, seed + 1, task, params, progress=progress)
-        if name == "mpc":
-            optimum = np.array([tr.duration for tr in controller.trajectories])
-        results.append(result)
-    return results, optimum
+        results.append(fly(controller, tasks, seed + 1, task, params, progress=progress))
+    return results
 
 
 def _rest_to_rest(tasks) -> bool:
