@@ -312,8 +312,9 @@ def _controllers(text: str) -> list[str]:
     names = list(CONTROLLERS) if text == "all" else [n.strip() for n in text.split(",")]
     bad = [n for n in names if n not in CONTROLLERS]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown controller {', '.join(bad) or text!r}; "
-                                         f"choose from {', '.join(CONTROLLERS)} or all")
+        which = ", ".join(map(repr, bad)) or repr(text)
+        raise argparse.ArgumentTypeError(f"unknown controller {which}; choose from "
+                                         f"{', '.join(CONTROLLERS)} or all")
     return names
 
 

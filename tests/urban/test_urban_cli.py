@@ -115,12 +115,13 @@ def test_mission_commands_refuse_bad_files(tmp_path, capsys):
 def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     plot, table = tmp_path / "flight.png", tmp_path / "eval.json"
     code, out, err = run(capsys, "urban", "eval-controller", "--controller", "all", "--tasks",
-                         "6", "--plot", str(plot), "--json", str(table))
+                         "6", "--reference-tasks", "2", "--plot", str(plot), "--json", str(table))
     assert code == 0, err
     rows = json.loads(table.read_text())["baseline"]["rows"]
     assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc"]
     mpc = rows[4]
     assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
+    assert mpc["time_vs_optimum"] > 1.0  # slower than the full-bound reference it plans under
     assert rows[2]["violations"] >= 5  # the naive PD swings past the bound
     assert 0.0 <= rows[0]["shield_interventions"] < 0.5  # the shielded policy reports its share
     assert "shield_interventions" not in rows[1]  # the network alone has no shield
@@ -144,10 +145,14 @@ def test_eval_controller_conditions_wind_and_declared_seeds(tmp_path, capsys):
     row = entry["rows"][0]
     assert row["tasks"] == 4 and {"timeouts", "band_violations", "violations"} <= set(row)
     code, out, err = run(capsys, "urban", "eval-controller", "--condition", "pass-through",
-                         "--controller", "mpc", "--tasks", "2", "--seed", "7",
+                         "--controller", "mpc,pd", "--tasks", "2", "--seed", "7",
                          "--plot", str(plot), "--json", str(table))
     assert code == 0, err
-    assert "(training set)" in out
+    assert "(training set)" in out and "skipping  mpc" in out
+    assert [r["controller"] for r in json.loads(table.read_text())["pass-through"]["rows"]] \
+        == ["pd"]
+    code, _, err = run(capsys, "urban", "eval-controller", "--controller", "rl,lqr")
+    assert code == 2 and "unknown controller 'lqr'" in err
     code, _, err = run(capsys, "urban", "eval-controller", "--wind", "-1", "--tasks", "2")
     assert code == 2
 
