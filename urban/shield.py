@@ -1,18 +1,30 @@
-"""A predictive swing shield: the learned policy's safety filter against the load-displacement
-bound.
+"""A predictive swing shield: a margin-backed safety filter of the learned policy against the
+load-displacement bound. It gives no guarantee.
 
 Each control step the shield asks, for every robot, whether the load would stay under
-``threshold`` (a margin under the task's bound, for noise, wind and model error) if the
-policy's command were flown for one control period and a swing-damping recovery law took over
-after it for ``horizon`` seconds (the nominal model in still air, from the state the
-observation describes). Where the answer is yes, the policy's command passes unchanged. Where
-it is no, the shield flies the first of a short list of blends from the policy's command
-towards the recovery command whose forecast stays under the threshold, or the recovery command
-itself when none does. Because a recovery that works exists after every command
-it lets through, the check can be repeated at the next step (the recursive argument of
-predictive safety filters; Wabersich and Zeilinger, Automatica 2021), and the policy keeps
-control everywhere the recovery is not needed: a shielded RL agent in the sense of Alshiekh et
-al., "Safe reinforcement learning via shielding", AAAI 2018.
+``threshold`` (7.5 degrees, a margin under the task's 10-degree bound) if the policy's command
+were flown for one control period and a swing-damping recovery law took over after it for
+``horizon`` seconds (the nominal model in still air, from the state the observation describes).
+Where the answer is yes, the policy's command passes unchanged. Where it is no, the shield flies
+the first of a short list of blends from the policy's command towards the recovery command
+whose forecast stays under the threshold, or the recovery command itself when none does. It is
+a shield in the sense of Alshiekh et al. ("Safe reinforcement learning via shielding", AAAI
+2018) and built like a predictive safety filter (Wabersich and Zeilinger, Automatica 2021), but
+it lacks what makes such a filter safe: the forecast knows neither the wind, the gusts, the
+actuation noise and bias nor the load and cable of the flight (no disturbance bound), its
+horizon ends after 1 s in no terminal invariant set, the state it starts from is the noisy
+measured one, and the recovery command it falls back on is flown whether or not its own
+forecast stays under the threshold. So the recursive argument does not hold, and what keeps the
+bound is the 2.5-degree margin between threshold and bound.
+
+Measured (``cargo-prm urban eval-controller --condition all --controller rl``, 1,000
+report-seed tasks per condition, ``stats()``): over the seven conditions the shielded policy
+had no swing-bound violation in 7,000 flights, and the shield replaced 0.03-0.06% of the
+commands in the rest-start conditions, 5.1% with moving starts and 17.9% on 15-60 m hops; in
+74-91% of the replaced steps none of its blends was forecast under the threshold, and in 69-85%
+not even the recovery command's forecast was: there the bound was kept by the margin alone.
+It does not know the altitude band either (the ``near-limits`` condition's ceiling and floor
+crossings pass through it).
 
 The recovery law (:func:`recovery_command`) is pure swing damping: the quadrotor accelerates
 after a load that swings away from it (a crane operator's move) and gravity restores the

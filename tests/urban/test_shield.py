@@ -128,6 +128,7 @@ def test_shield_flies_the_first_safe_blend_or_else_the_recovery():
     assert np.all(shield.forecast(states[passed], raw[passed]) <= limit)
     recovery = recovery_command(states, raw[:, 2], params, config.damping, scale)
     kinds = set()
+    recoveries = 0
     for i in np.flatnonzero(shield.last_interventions):
         blends = [recovery[i] + k * (raw[i] - recovery[i]) for k in config.blends]
         safe = [shield.forecast(states[i:i + 1], b[None])[0] <= limit for b in blends]
@@ -138,7 +139,14 @@ def test_shield_flies_the_first_safe_blend_or_else_the_recovery():
         else:
             assert np.allclose(flown[i], recovery[i]), i
             kinds.add("recovery")
+            recoveries += 1
     assert kinds == {"blend", "recovery"}  # both branches are exercised
+    stats = shield.stats()  # the fallbacks (recovery flown on the margin alone) are counted
+    assert stats["fallbacks"] == recoveries and stats["interventions"] == \
+        int(shield.last_interventions.sum())
+    fell_back = shield.last_interventions & np.all(np.isclose(flown, recovery), axis=1)
+    unverified = fell_back & (shield.forecast(states, recovery) > limit)
+    assert stats["unverified"] == int(unverified.sum())
 
 
 def test_shield_keeps_even_the_naive_pd_controller_under_the_bound():
