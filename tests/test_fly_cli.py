@@ -1,6 +1,6 @@
 """``cargo-prm sitl`` / ``fly`` / ``demo`` from the command line, a lossy link, and bad input."""
 
-import random
+import json
 import socket
 import threading
 import time
@@ -14,6 +14,7 @@ from cargo_prm.missions import mission_from_enu_path, write_mission
 from cargo_prm.missions.mavlink import mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
 from tests.cli_helpers import run
+from tests.lossy_link import LossyProxy
 from tests.sitl_helpers import free_port, serve
 
 HOME = (47.3769, 8.5417, 408.0)
@@ -30,63 +31,19 @@ def test_fly_a_mission_file_through_the_cli(tmp_path, capsys):
     try:
         code, out, err = run(capsys, "fly", "--link", f"tcp:127.0.0.1:{port}", "--mission",
                              str(tmp_path / "m.kml"), "--log", str(tmp_path / "t.csv"),
-                             "--plot", str(tmp_path / "f.png"), "--timeout", "90")
+                             "--plot", str(tmp_path / "f.png"), "--timeout", "90", "--json")
     finally:
         stop.set()
         thread.join(timeout=5)
         ap.conn.close()
     assert code == 0, err
-    assert '"reached": 3' in out
+    summary = json.loads(out[:out.rindex("}") + 1])
+    # take-off and waypoint reached; the final LAND ends with a landing and a mission reset
+    assert summary["reached"] == 2 and summary["items"] == 3
+    assert summary["completion"] in ("landed after the last item started",
+                                     "disarmed after the last item started")
     assert (tmp_path / "t.csv").read_text().startswith("time_boot_ms,lat,lon,alt_rel,swing_deg")
     assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
-
-
-class LossyProxy:
-    """UDP relay on loopback that drops a share of the datagrams and duplicates some."""
-
-    def __init__(self, vehicle_port, drop=0.2, duplicate=0.1, seed=0):
-        self.rng = random.Random(seed)
-        self.drop, self.duplicate = drop, duplicate
-        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.front.bind(("127.0.0.1", 0))
-        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.back.bind(("127.0.0.1", 0))
-        self.vehicle = ("127.0.0.1", vehicle_port)
-        self.client = None
-        self.port = self.front.getsockname()[1]
-        self.stop = threading.Event()
-        for sock in (self.front, self.back):
-            sock.settimeout(0.05)
-        self.threads = [threading.Thread(target=self._pump, args=(self.front, True), daemon=True),
-                        threading.Thread(target=self._pump, args=(self.back, False), daemon=True)]
-        for t in self.threads:
-            t.start()
-
-    def _pump(self, sock, from_client):
-        deadline = time.monotonic() + 120  # bounded: stops by itself
-        while not self.stop.is_set() and time.monotonic() < deadline:
-            try:
-                data, addr = sock.recvfrom(65535)
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            if from_client:
-                self.client = addr
-            target = self.vehicle if from_client else self.client
-            out = self.back if from_client else self.front
-            if target is None or self.rng.random() < self.drop:
-                continue
-            copies = 2 if self.rng.random() < self.duplicate else 1
-            for _ in range(copies):
-                out.sendto(data, target)
-
-    def close(self):
-        self.stop.set()
-        for t in self.threads:
-            t.join(timeout=2)
-        self.front.close()
-        self.back.close()
 
 
 def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
@@ -107,12 +64,13 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
             link.heartbeat()
             time.sleep(0.2)
         link.wait_heartbeat()
+        link.request_streams()
         path = np.array([[0, 0, 10.0], [15, 0, 10.0], [15, 10, 12.0], [0, 10, 12.0]])
         mission = mission_from_enu_path(path, HOME)
         items = mission_to_items(mission)
         link.upload_mission(items)  # verified by download through the same lossy relay
         assert len(ap.store.lists[0]) == len(items)
-        link.set_mode(4)
+        link.set_mode(4, window=30.0)
         link.arm()
         link.takeoff(10.0)
         link.start_mission()
@@ -128,7 +86,15 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
 
 @pytest.mark.parametrize("argv,code,message", [
     (["fly", "--link", "http://example", "--mission", "m.plan"], 2, "not one pymavlink"),
-    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}"], 1, "cannot open"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}",
+      "--connect-timeout", "1.5"], 1, "cannot open link tcp:127.0.0.1:"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--log",
+      "nodir/t.csv"], 2, "folder nodir does not exist"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--plot",
+      "nodir/f.png"], 2, "folder nodir does not exist"),
+    (["fly", "--link", "tcp:127.0.0.1:{closed}", "--mission", "{mission}", "--send-key"], 2,
+     "--send-key needs --signing-key"),
+    (["sitl", "--home", "47.3769,8.5417,408", "--duration", "1"], 2, "inside a building"),
     (["fly", "--link", "tcp:127.0.0.1:5760"], 2, "either --mission"),
     (["sitl", "--listen", "tcpin:10.1.2.3:5760", "--duration", "1"], 2, "only loopback"),
     (["sitl", "--listen", "carrier-pigeon", "--duration", "1"], 2, "not one pymavlink"),
@@ -140,16 +106,20 @@ def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code
     fill = {"{closed}": str(free_port()), "{mission}": str(tmp_path / "m.plan")}
     argv = [a.replace("{closed}", fill["{closed}"]).replace("{mission}", fill["{mission}"])
             for a in argv]
-    got, _, err = run(capsys, *argv)
+    t0 = time.monotonic()
+    got, out, err = run(capsys, *argv)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert got == code and len(lines) == 1 and message in lines[0], err
+    assert "sleeping" not in out + err  # pymavlink's retry lines are not shown
+    assert time.monotonic() - t0 < 20
+    assert not (tmp_path / "telemetry.csv").exists()  # nothing written by a refused run
 
 
 @pytest.mark.slow
 def test_demo_plans_and_flies_downtown(tmp_path, capsys):
     code, out, err = run(capsys, "demo", "--out", str(tmp_path))
     assert code == 0, err
-    assert '"reached": ' in out and (tmp_path / "flight.png").exists()
+    assert "completion" in out and (tmp_path / "flight.png").exists()
     for suffix in (".plan", ".waypoints", ".kml", ".geojson"):
         assert (tmp_path / f"mission{suffix}").exists()
 
@@ -163,7 +133,8 @@ def test_sitl_command_serves_mavlink2_heartbeats_over_udp():
     listener.bind(("127.0.0.1", port))
     listener.settimeout(20)
     proc = subprocess.Popen([sys.executable, "-m", "cargo_prm.cli", "sitl", "--listen",
-                             f"udpout:127.0.0.1:{port}", "--speedup", "5", "--duration", "8"],
+                             f"udpout:127.0.0.1:{port}", "--speedup", "5", "--duration", "8",
+                             "--default-streams"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -181,3 +152,129 @@ def test_sitl_command_serves_mavlink2_heartbeats_over_udp():
         proc.wait(timeout=30)
         listener.close()
     assert proc.returncode == 0, proc.stderr
+
+
+def test_a_mission_beyond_mavlinks_limit_is_refused_before_connecting(tmp_path, capsys):
+    from cargo_prm.flight import check_mission
+    from cargo_prm.missions import Mission, MissionItem
+    from cargo_prm.missions.model import Home, ItemKind
+
+    home = Home(HOME[0], HOME[1], HOME[2])
+    wp = MissionItem(ItemKind.WAYPOINT, HOME[0], HOME[1], 10.0)
+    ok = Mission(home, (wp,) * 65_534)  # + ArduPilot's home item = 65,535
+    assert len(check_mission(ok)) == 65_535
+    big = Mission(home, (wp,) * 65_535)
+    with pytest.raises(Exception, match="at most 65535"):
+        check_mission(big)
+    write_mission(tmp_path / "big.waypoints", big)
+    code, _, err = run(capsys, "fly", "--link", f"tcp:127.0.0.1:{free_port()}", "--mission",
+                       str(tmp_path / "big.waypoints"), "--log", str(tmp_path / "t.csv"),
+                       "--plot", str(tmp_path / "f.png"))
+    assert code == 2 and "at most 65535" in err and "internal error" not in err
+
+
+def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
+    """The telemetry CSV is flushed row by row: an interrupted flight keeps what was flown;
+    --on-interrupt rtl sends the vehicle home and says so."""
+    import cargo_prm.flight as flight
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0, echo=True))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+
+    def interrupt_when_up(mission, ardupilot, link_swing=None):
+        def show(state, row):
+            if row["alt_rel"] > 5.0:
+                raise KeyboardInterrupt
+        return show
+
+    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
+    log = tmp_path / "t.csv"
+    try:
+        with pytest.raises(flight.Interrupted, match="sent RTL; the vehicle returns"):
+            flight.fly_mission(f"tcp:127.0.0.1:{port}", mission, log, tmp_path / "f.png",
+                               options=flight.FlightOptions(on_interrupt="rtl"))
+        assert ap.vehicle.mode == 6
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+    rows = log.read_text().splitlines()
+    assert rows[0] == "time_boot_ms,lat,lon,alt_rel,swing_deg" and len(rows) > 5
+    assert float(rows[-1].split(",")[3]) > 5.0  # the last row flown is there
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_ctrl_c_says_what_the_vehicle_will_do(tmp_path, monkeypatch):
+    """--on-interrupt leave: the vehicle flies on; the message reads its failsafe parameters."""
+    import cargo_prm.flight as flight
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0,
+                                                         gcs_timeout_s=3.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+
+    def interrupt_when_up(mission, ardupilot, link_swing=None):
+        def show(state, row):
+            if row["alt_rel"] > 5.0:
+                raise KeyboardInterrupt
+        return show
+
+    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
+    try:
+        with pytest.raises(flight.Interrupted, match="still flying in AUTO; without our "
+                           "heartbeats, after 3 s its ground-station failsafe returns to launch"):
+            flight.fly_mission(f"tcp:127.0.0.1:{port}", mission, None, None,
+                               options=flight.FlightOptions(on_interrupt="leave"))
+        assert ap.vehicle.mode == 3 and ap.vehicle.armed  # left flying its mission
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+
+
+def test_sitl_prints_its_events_and_help_gives_units_and_defaults(capsys):
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=HOME, echo=True))
+    try:
+        ap.statustext("Mode GUIDED")
+    finally:
+        ap.conn.close()
+    assert "Mode GUIDED" in capsys.readouterr().out
+    for argv, words in ((["sitl", "--help"], ("--speedup", "--failsafe", "--gcs-timeout")),
+                        (["fly", "--link", "x", "--help"], ("--log", "--plot", "--timeout"))):
+        _, out, _ = run(capsys, *argv)
+        flat = " ".join(out.split())
+        for word in words:
+            assert word in flat
+        assert flat.count("(default") >= len(words)
+    _, out, _ = run(capsys, "sitl", "--help")
+    assert "wall-clock seconds without a ground-station heartbeat" in " ".join(out.split())
+
+
+def test_a_dropped_link_is_one_error_naming_the_url():
+    from cargo_prm.link import LinkConfig, LinkError
+
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", SitlConfig(home=HOME, speedup=20.0))
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    link = Link(f"tcp:127.0.0.1:{port}", LinkConfig(silence_timeout=2.0))
+    try:
+        link.wait_heartbeat()
+        stop.set()  # the vehicle goes away
+        thread.join(timeout=5)
+        ap.conn.close()
+        t0 = time.monotonic()
+        with pytest.raises(LinkError, match=f"tcp:127.0.0.1:{port}"):
+            while time.monotonic() - t0 < 10:
+                link.recv("HEARTBEAT", 0.5)
+        assert time.monotonic() - t0 < 5
+    finally:
+        link.conn.close()

@@ -105,34 +105,34 @@ def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
     act_time, calls = 0.0, 0
     shielded = hasattr(controller, "last_interventions")
     replaced, flying = 0, 0
-    flights = resolve(progress).task(f"{controller.name}: flying", total=n, unit="flights")
-    while not done.all():
-        t0 = time.perf_counter()
-        actions = controller.act(obs)
-        act_time += time.perf_counter() - t0
-        calls += 1
-        if shielded:  # count the steps of flights still under way only
-            replaced += int(controller.last_interventions[~done].sum())
-            flying += int((~done).sum())
-        actions[done] = 0.0
-        obs, _, ok, bad, trunc = sim.step(actions)
-        live = ~done
-        max_swing[live] = np.maximum(max_swing[live], sim.max_swing[live])
-        new_ok, new_bad = ok & live, bad & live
-        success |= new_ok
-        violation |= new_bad
-        band |= sim.band_violation & live
-        t_goal[new_ok] = sim.arrival_time()[new_ok]
-        residual[new_ok] = sim.entry_swing[new_ok]
-        timeout |= trunc & live & ~new_ok & ~new_bad
-        finished = new_ok | new_bad | (trunc & live)
-        done |= finished
-        flights.update(int(np.count_nonzero(finished)),
-                       note=f"simulated {float(sim.t.max()):.1f} s")
-        if not done[0] or not history:
-            history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
-                            float(sim.residual_swing()[0])))
-    flights.close()
+    with resolve(progress).task(f"{controller.name}: flying", total=n,
+                                unit="flights") as flights:
+        while not done.all():
+            t0 = time.perf_counter()
+            actions = controller.act(obs)
+            act_time += time.perf_counter() - t0
+            calls += 1
+            if shielded:  # count the steps of flights still under way only
+                replaced += int(controller.last_interventions[~done].sum())
+                flying += int((~done).sum())
+            actions[done] = 0.0
+            obs, _, ok, bad, trunc = sim.step(actions)
+            live = ~done
+            max_swing[live] = np.maximum(max_swing[live], sim.max_swing[live])
+            new_ok, new_bad = ok & live, bad & live
+            success |= new_ok
+            violation |= new_bad
+            band |= sim.band_violation & live
+            t_goal[new_ok] = sim.arrival_time()[new_ok]
+            residual[new_ok] = sim.entry_swing[new_ok]
+            timeout |= trunc & live & ~new_ok & ~new_bad
+            finished = new_ok | new_bad | (trunc & live)
+            done |= finished
+            flights.update(int(np.count_nonzero(finished)),
+                           note=f"simulated {float(sim.t.max()):.1f} s")
+            if not done[0] or not history:
+                history.append((float(np.linalg.norm(offsets[0] - sim.state[0, :3])),
+                                float(sim.residual_swing()[0])))
     if getattr(controller, "solve_times", None):
         solve_s = float(np.mean(controller.solve_times))
     stats = controller.stats() if hasattr(controller, "stats") else None  # before the timing
