@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from cargo_prm.vec_env import BatchedVecEnvMixin
 from indoor.diffdrive import DiffDriveParams, LidarConfig
 from indoor.nav_sim import DiffDriveSim, NavTask
 from indoor.occupancy import OccupancyMap
@@ -86,7 +87,7 @@ if ENV_ID not in gym.registry:
     gym.register(id=ENV_ID, entry_point="indoor.nav_env:DiffDriveNavEnv")
 
 
-class DiffDriveVecEnv(VecEnv):
+class DiffDriveVecEnv(BatchedVecEnvMixin, VecEnv):
     """``num_envs`` robots stepped as one batch over the training maps; finished ones reset
     automatically (SB3 semantics: the terminal observation is in
     ``infos[i]["terminal_observation"]``, time-outs flagged ``TimeLimit.truncated``)."""
@@ -134,23 +135,3 @@ class DiffDriveVecEnv(VecEnv):
             obs[idx] = fresh[idx]
             self._returns[idx] = 0.0
         return obs, r.reward, done, infos
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name, indices=None):
-        return [getattr(self, attr_name) for _ in self._indices(indices)]
-
-    def set_attr(self, attr_name, value, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name, *args, indices=None, **kwargs):
-        return [getattr(self, method_name)(*args, **kwargs) for _ in self._indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False for _ in self._indices(indices)]
-
-    def _indices(self, indices):
-        if indices is None:
-            return range(self.num_envs)
-        return [indices] if isinstance(indices, int) else indices

@@ -13,21 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from cargo_prm.errors import InputError
+from cargo_prm.torch_policy import build_actor as build_actor  # re-exported
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 DEFAULT_POLICY = POLICY_DIR / "swingfree_td3bc"
-
-
-def build_actor(obs_dim: int, act_dim: int, hidden: list[int]):
-    """MLP with ReLU hidden layers and a tanh output (the deterministic SAC/TD3 actor)."""
-    import torch.nn as nn
-
-    layers, last = [], obs_dim
-    for width in hidden:
-        layers += [nn.Linear(last, width), nn.ReLU()]
-        last = width
-    layers += [nn.Linear(last, act_dim), nn.Tanh()]
-    return nn.Sequential(*layers)
 
 
 class TorchPolicy:

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from cargo_prm.vec_env import BatchedVecEnvMixin
 from urban import ENV_ID as ENV_ID  # re-exported: the id the package registers
 from urban.dynamics import QuadLoadParams
 from urban.swingfree import ACT_DIM, OBS_DIM, SwingFreeSim, TaskConfig, Tasks
@@ -51,7 +52,7 @@ class SwingFreeCargoEnv(gym.Env):
         return obs[0], float(reward[0]), ended or bool(violation[0]), bool(truncated[0]), info
 
 
-class SwingFreeVecEnv(VecEnv):
+class SwingFreeVecEnv(BatchedVecEnvMixin, VecEnv):
     """``num_envs`` flights stepped as one batch; finished ones reset automatically (SB3
     semantics: the terminal observation goes into ``infos[i]["terminal_observation"]``)."""
 
@@ -94,23 +95,3 @@ class SwingFreeVecEnv(VecEnv):
             self._reached[idx] = False
         self._obs = obs
         return obs.copy(), reward, done, infos
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name, indices=None):
-        return [getattr(self, attr_name) for _ in self._indices(indices)]
-
-    def set_attr(self, attr_name, value, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name, *args, indices=None, **kwargs):
-        return [getattr(self, method_name)(*args, **kwargs) for _ in self._indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False for _ in self._indices(indices)]
-
-    def _indices(self, indices):
-        if indices is None:
-            return range(self.num_envs)
-        return [indices] if isinstance(indices, int) else indices
