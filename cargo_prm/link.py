@@ -38,7 +38,8 @@ from cargo_prm.errors import InputError, LinkError  # noqa: E402
 from cargo_prm.link_flight import COPTER_MODES, FlightControl  # noqa: E402
 from cargo_prm.link_missions import MissionTransfer  # noqa: E402
 
-__all__ = ["COPTER_MODES", "Link", "LinkConfig", "LinkError", "check_url", "read_signing_key"]
+__all__ = ["COPTER_MODES", "Link", "LinkConfig", "LinkError", "check_url", "parse_url",
+           "read_signing_key"]
 
 URL_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/",
                 "COM")
@@ -72,10 +73,57 @@ class LinkConfig:
     streams: dict = field(default_factory=lambda: dict(STREAMS))
 
 
-def check_url(url: str) -> str:
+NET_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:")
+URL_FORMS = ("udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, udpbcast:HOST:PORT, "
+             "tcp:HOST:PORT, tcpin:HOST:PORT (PORT 1-65535), or a serial device: /dev/ttyUSB0, "
+             "serial:/dev/ttyUSB0[:BAUD], COM3")
+
+
+def _bad_url(url, why: str) -> InputError:
+    return InputError(f"link URL {url!r} {why}; use {URL_FORMS}")
+
+
+def parse_url(url: str) -> tuple[str, int]:
+    """Check a link URL before anything is opened and return pymavlink's device string and the
+    serial baud rate (bits/s; 115200 unless ``serial:DEV:BAUD`` gives one). Network forms need a
+    non-empty host that resolves and an integer port 1-65535; serial devices must exist.
+    Raises :class:`InputError` (a bad URL) otherwise."""
+    import socket
+
     if not isinstance(url, str) or not url.startswith(URL_PREFIXES):
-        raise InputError(f"link URL {url!r} is not one pymavlink understands; use udp:HOST:PORT, "
-                         "udpin:, udpout:, tcp:HOST:PORT or a serial device such as /dev/ttyUSB0")
+        raise _bad_url(url, "is not one pymavlink understands")
+    if url.startswith(NET_PREFIXES):
+        rest = url.split(":", 1)[1]
+        host, sep, port_text = rest.rpartition(":")
+        if not sep:
+            raise _bad_url(url, "lacks HOST:PORT" if not rest else "lacks its :PORT")
+        if not host:
+            raise _bad_url(url, "lacks its HOST")
+        if ":" in host:
+            raise _bad_url(url, f"has host {host!r}; give a host name or IPv4 address")
+        if not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+            raise _bad_url(url, f"has port {port_text!r}, not an integer 1-65535")
+        try:
+            socket.getaddrinfo(host, int(port_text), socket.AF_INET)
+        except (OSError, UnicodeError):
+            raise _bad_url(url, f"names host {host!r}, which does not resolve") from None
+        return url, 115200
+    if url.startswith("COM"):
+        return url, 115200
+    device, baud = url.removeprefix("serial:"), 115200
+    head, sep, tail = device.rpartition(":")
+    if sep:
+        if not tail.isdigit() or int(tail) <= 0:
+            raise _bad_url(url, f"has baud rate {tail!r}, not a positive integer")
+        device, baud = head, int(tail)
+    if not device.startswith("/dev/") or not os.path.exists(device):
+        raise _bad_url(url, f"names serial device {device!r}, which does not exist")
+    return device, baud
+
+
+def check_url(url: str) -> str:
+    """``url`` if :func:`parse_url` accepts it (else :class:`InputError`)."""
+    parse_url(url)
     return url
 
 
@@ -171,11 +219,14 @@ class Link(MissionTransfer, FlightControl):
     def _open(self, url: str):
         """Open the link; TCP is retried quietly until ``heartbeat_timeout`` (pymavlink's own
         retries print "Connection refused sleeping" lines)."""
+        device, baud = parse_url(url)
         deadline = time.monotonic() + self.config.heartbeat_timeout
         while True:
             try:
-                return self.mavutil.mavlink_connection(url, source_system=255,
+                return self.mavutil.mavlink_connection(device, baud=baud, source_system=255,
                                                        source_component=190, retries=0)
+            except (ValueError, OverflowError) as exc:  # pymavlink's own parsing, as a backstop
+                raise _bad_url(url, f"is refused by pymavlink ({exc})") from None
             except OSError as exc:
                 refused = isinstance(exc, ConnectionRefusedError)
                 if not refused or time.monotonic() > deadline:

@@ -82,13 +82,13 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
                    default_streams: bool = False, echo: bool = False,
                    signing_key: bytes | None = None):
     import sitl  # noqa: F401
-    from cargo_prm.link import check_url
+    from cargo_prm.link import NET_PREFIXES, parse_url
     from sitl.autopilot import Autopilot, SitlConfig
     from sitl.vehicle import Vehicle
     from urban.world import UrbanWorld
 
-    check_url(listen)
-    host = listen.split(":")[1] if listen.count(":") >= 2 else ""
+    parse_url(listen)
+    host = listen.split(":", 1)[1].rpartition(":")[0] if listen.startswith(NET_PREFIXES) else ""
     if host not in ("127.0.0.1", "localhost", "0.0.0.0", "::1") and not host.startswith("127."):
         raise InputError(f"--listen {listen}: only loopback addresses are served (127.0.0.1)")
     world = UrbanWorld.load(scene)
@@ -110,8 +110,9 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
                         signing_key=signing_key)
     try:
         return Autopilot(listen, config, vehicle, checker=world.checker)
-    except OSError as exc:
-        raise InputError(f"cannot serve {listen}: {exc.strerror or exc}") from None
+    except (OSError, ValueError, OverflowError) as exc:  # pymavlink's parsing as a backstop
+        raise InputError(f"cannot serve {listen}: {getattr(exc, 'strerror', None) or exc}") \
+            from None
 
 
 def run_sitl(args: argparse.Namespace) -> int:

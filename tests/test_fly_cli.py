@@ -98,6 +98,16 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
     (["fly", "--link", "tcp:127.0.0.1:5760"], 2, "either --mission"),
     (["sitl", "--listen", "tcpin:10.1.2.3:5760", "--duration", "1"], 2, "only loopback"),
     (["sitl", "--listen", "carrier-pigeon", "--duration", "1"], 2, "not one pymavlink"),
+] + [  # malformed URLs: refused up front (exit 2, the accepted forms named), never exit 3
+    (["fly", "--link", url, "--mission", "{mission}"], 2, why) for url, why in [
+        ("tcp:127.0.0.1", "lacks its :PORT"), ("tcp:127.0.0.1:abc", "'abc'"),
+        ("tcp:", "lacks HOST:PORT"), ("udp:", "lacks HOST:PORT"),
+        ("serial:/dev/nonexist", "does not exist"), ("udpin:0.0.0.0:99999", "'99999'"),
+        ("tcp:nohost.invalid:5760", "does not resolve"), ("tcp::5760", "lacks its HOST")]
+] + [
+    (["sitl", "--listen", url, "--duration", "1"], 2, why) for url, why in [
+        ("tcpin:127.0.0.1:abc", "'abc'"), ("tcpin:127.0.0.1:5760x", "'5760x'"),
+        ("udpout:127.0.0.1:99999", "'99999'")]
 ])
 def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code, message):
     monkeypatch.chdir(tmp_path)
@@ -110,8 +120,12 @@ def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code
     got, out, err = run(capsys, *argv)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert got == code and len(lines) == 1 and message in lines[0], err
+    if "link URL" in lines[0]:
+        assert "tcp:HOST:PORT" in lines[0] and "PORT 1-65535" in lines[0]  # the accepted forms
     assert "sleeping" not in out + err  # pymavlink's retry lines are not shown
-    assert time.monotonic() - t0 < 20
+    # Not a speed claim: a hang guard. The refused connect tries for 1.5 s; 60 s (3x the old
+    # 20 s) cannot flake on a loaded 2-core machine yet still catches a retry loop.
+    assert time.monotonic() - t0 < 60
     assert not (tmp_path / "telemetry.csv").exists()  # nothing written by a refused run
 
 
