@@ -292,3 +292,17 @@ def test_a_dropped_link_is_one_error_naming_the_url():
         assert time.monotonic() - t0 < 5
     finally:
         link.conn.close()
+
+
+def test_fly_help_and_readme_give_the_same_exit_codes(capsys):
+    """Exit 1 is "no path, or the vehicle or link failed" in both places (a refused connection
+    exits 1: see test_bad_links_are_one_line_errors)."""
+    from pathlib import Path
+
+    _, out, _ = run(capsys, "fly", "--help")
+    flat = " ".join(out.split())
+    assert "1 no path, or the vehicle or link failed: connection refused, no heartbeat" in flat
+    assert "2 bad input (a malformed link URL" in flat
+    readme = " ".join((Path(__file__).parents[1] / "README.md").read_text().split())
+    assert "or the vehicle or link failed (`fly`, `demo`: connection refused, no heartbeat" \
+        in readme

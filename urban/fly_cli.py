@@ -9,8 +9,16 @@ from pathlib import Path
 
 from cargo_prm.cli_args import positive_float, vector
 
+# The same words as the README's "Exit codes" paragraph (tests/test_fly_cli.py checks both).
+EXIT_CODES = ("exit codes: 0 the mission was flown to completion; 1 no path, or the vehicle or "
+              "link failed: connection refused, no heartbeat, the link fell silent, the vehicle "
+              "refused the mission, arming or take-off, or the flight did not complete in "
+              "--timeout; 2 bad input (a malformed link URL, a missing or malformed mission or "
+              "key file, an output folder that is missing); 130 Ctrl-C; 143 SIGTERM")
+
 
 def register(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EXIT_CODES
     parser.add_argument("--link", required=True,
                         help="MAVLink URL, e.g. tcp:127.0.0.1:5760 (ArduPilot SITL) or "
                         "udpin:0.0.0.0:14550")
