@@ -128,7 +128,9 @@ def check_url(url: str) -> str:
 
 
 def read_signing_key(path) -> bytes:
-    """A MAVLink 2 signing key from a file: 64 hex digits (32 bytes) or 32 raw bytes."""
+    """A MAVLink 2 signing key from a file, decided by content: a text file of hex digits
+    (whitespace ignored) must hold exactly 64 of them (32 bytes); otherwise the file must be
+    exactly 32 raw bytes. Anything else is an :class:`InputError`."""
     from pathlib import Path
 
     path = Path(path)
@@ -136,16 +138,17 @@ def read_signing_key(path) -> bytes:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read signing key {path}: {exc.strerror or exc}") from None
-    text = data.strip()
-    try:
-        if len(text) == 64:
-            return bytes.fromhex(text.decode("ascii"))
-    except (UnicodeDecodeError, ValueError):
-        pass
-    if len(data) == 32:
+    digits = bytes(b for b in data if b not in b" \t\r\n\v\f")
+    fix = "make one with: python -c \"import secrets; print(secrets.token_hex(32))\""
+    if digits and all(b in b"0123456789abcdefABCDEF" for b in digits):  # a text file of hex
+        if len(digits) != 64:
+            raise InputError(f"signing key {path} holds {len(digits)} hex digits, not 64 "
+                             f"(32 bytes); {fix}")
+        return bytes.fromhex(digits.decode("ascii"))
+    if len(data) == 32:  # raw bytes (not hex text)
         return data
-    raise InputError(f"signing key {path} must hold 64 hex digits (32 bytes) or 32 raw bytes; "
-                     "make one with: python -c \"import secrets; print(secrets.token_hex(32))\"")
+    raise InputError(f"signing key {path} must hold 64 hex digits (32 bytes) or 32 raw bytes, "
+                     f"not {len(data)} bytes of other content; {fix}")
 
 
 class Link(MissionTransfer, FlightControl):

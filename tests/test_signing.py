@@ -127,6 +127,28 @@ def test_signing_key_files(tmp_path):
     for bad in (tmp_path / "short", tmp_path / "missing"):
         with pytest.raises(InputError):
             read_signing_key(bad)
+    spaced = tmp_path / "k.txt"
+    spaced.write_bytes(b" " + b"AB" * 16 + b"\r\n" + b"ab" * 16 + b"\r\n")
+    assert read_signing_key(spaced) == bytes.fromhex("ab" * 32)
+
+
+@pytest.mark.parametrize("content,why", [
+    (b"a" * 31 + b"\n", "holds 31 hex digits"),  # 32 bytes, but hex text: not a raw key
+    (b"0123456789abcdef" * 2, "holds 32 hex digits"),  # 32 hex characters, no newline
+    (b"ab" * 33, "holds 66 hex digits"),
+    (bytes(range(33)), "not 33 bytes"),
+    (b"", "not 0 bytes"),
+])
+def test_signing_key_files_are_decided_by_content(tmp_path, content, why):
+    from cargo_prm import InputError
+
+    path = tmp_path / "k"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=why):
+        read_signing_key(path)
+    raw = bytes(range(200, 232))  # 32 raw bytes that are not hex text: a raw key
+    path.write_bytes(raw)
+    assert read_signing_key(path) == raw
 
 
 def test_sitl_command_takes_a_signing_key(tmp_path, capsys):
