@@ -9,7 +9,6 @@ interrupted or failed flight keeps what was flown; it is the one output not writ
 from __future__ import annotations
 
 import csv
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from cargo_prm.errors import CargoPrmError, InputError
 from cargo_prm.missions import ItemKind, Mission
 from cargo_prm.missions.mavlink import MAX_ITEMS, mission_to_items
 from cargo_prm.outputs import check_writable
+from cargo_prm.progress import Progress
 
 LOG_FIELDS = ["time_boot_ms", "lat", "lon", "alt_rel", "swing_deg"]
 ON_INTERRUPT = ("leave", "rtl", "land")
@@ -37,7 +37,7 @@ class FlightOptions:
     what to command on Ctrl-C ("leave": nothing, "rtl": return to launch, "land": land here)."""
 
     timeout: float = 600.0
-    progress: bool = True
+    progress: bool | Progress = True  # a Progress (e.g. from --quiet), or on/off on stderr
     on_interrupt: str = "leave"
     signing_key: bytes | None = None
     setup_signing: bool = False  # send the key to the vehicle first (SETUP_SIGNING)
@@ -81,7 +81,7 @@ class TelemetryLog:
 
 def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
                 plot_path: Path | None = None, timeout: float = 600.0,
-                progress: bool = True, options: FlightOptions | None = None,
+                progress: bool | Progress = True, options: FlightOptions | None = None,
                 buildings=None) -> dict:
     """Fly ``mission`` on the vehicle at ``url``; returns a summary (wall and vehicle times in
     seconds, distance in metres, swing in degrees). Output paths are checked before the link
@@ -123,17 +123,16 @@ def fly_mission(url: str, mission: Mission, log_path: Path | None = None,
         refusals = link.arm_and_takeoff(takeoff)
         link.start_mission()
         arm_s = time.monotonic() - t_arm
-        show = _progress_line(mission, ardupilot, lambda: link.swing_reported) \
-            if opts.progress else None
+        reporter = opts.progress if isinstance(opts.progress, Progress) else \
+            Progress(quiet=not opts.progress)
+        task, show = _flight_progress(reporter, mission, ardupilot, lambda: link.swing_reported)
         t1 = time.monotonic()
         v1 = link.vehicle_time()
         try:
-            state = link.monitor(opts.timeout, on_update=show, last_seq=len(items) - 1)
+            with task:
+                state = link.monitor(opts.timeout, on_update=show, last_seq=len(items) - 1)
         except KeyboardInterrupt:
             raise Interrupted(_interrupt(link, opts.on_interrupt, COPTER_MODES)) from None
-        finally:
-            if opts.progress:
-                sys.stderr.write("\n")
         flight_s = time.monotonic() - t1
         flight_vehicle_s = link.vehicle_time() - v1
     finally:
@@ -241,15 +240,17 @@ def _failsafe_says(link) -> str:
     return f"without our heartbeats, after {when} its ground-station failsafe {what}"
 
 
-def _progress_line(mission: Mission, ardupilot: bool, link_swing=lambda: True):
+def _flight_progress(progress: Progress, mission: Mission, ardupilot: bool,
+                     link_swing=lambda: True):
+    """A progress stage over the mission's items and the ``on_update(state, row)`` callback
+    that feeds it: on a terminal a bar, elsewhere a plain line every few seconds (never
+    carriage returns), nothing when quiet. The note gives the distance to the next item and
+    the altitude (metres, ENU from home) and the swing (degrees) where the vehicle reports it."""
     enu_plan = mission.to_enu()
     home = mission.home
-    shown = [0.0]
+    task = progress.task("flying", total=len(mission.items), unit="items")
 
     def show(state, row):
-        if time.monotonic() - shown[0] < 0.5:
-            return
-        shown[0] = time.monotonic()
         import pymap3d
 
         e, n, u = pymap3d.geodetic2enu(row["lat"], row["lon"], home.alt_amsl + row["alt_rel"],
@@ -258,13 +259,11 @@ def _progress_line(mission: Mission, ardupilot: bool, link_swing=lambda: True):
         nxt = enu_plan[min(cur, len(enu_plan) - 1)]
         dist = float(np.linalg.norm(nxt - np.array([e, n, u])))
         done = min(cur, len(mission.items))
-        bar = "#" * int(20 * done / max(len(mission.items), 1))
-        sys.stderr.write(f"\r[{bar:<20}] item {min(cur + 1, len(mission.items))}/"
-                         f"{len(mission.items)}  next {dist:7.1f} m  alt {row['alt_rel']:6.1f} m  "
-                         + (f"swing {state['swing']:4.1f} deg  " if link_swing() else ""))
-        sys.stderr.flush()
+        note = f"next {dist:.1f} m, alt {row['alt_rel']:.1f} m" + (
+            f", swing {state['swing']:.1f} deg" if link_swing() else "")
+        task.update(max(done - task.done, 0), note=note)
 
-    return show
+    return task, show
 
 
 def _enu_track(log: list[dict], home) -> np.ndarray:

@@ -9,7 +9,7 @@ import threading
 import time
 from pathlib import Path
 
-from cargo_prm.cli_args import positive_float
+from cargo_prm.cli_args import add_quiet_argument, positive_float, progress_of
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -18,6 +18,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=positive_float, default=40.0,
                         help="simulated seconds per wall-clock second (default 40)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_quiet_argument(parser)
     parser.set_defaults(handler=run_demo)
 
 
@@ -52,7 +53,8 @@ def run_demo(args: argparse.Namespace) -> int:
     thread.start()
     try:
         summary = fly_mission(f"tcp:127.0.0.1:{port}", mission, args.out / "telemetry.csv",
-                              args.out / "flight.png", buildings=scene_buildings(None, home))
+                              args.out / "flight.png", buildings=scene_buildings(None, home),
+                              progress=progress_of(args))
     finally:
         stop.set()
         thread.join(timeout=5)

@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from cargo_prm.cli_args import positive_float, vector
+from cargo_prm.cli_args import add_quiet_argument, positive_float, progress_of, vector
 
 # The same words as the README's "Exit codes" paragraph (tests/test_fly_cli.py checks both).
 EXIT_CODES = ("exit codes: 0 the mission was flown to completion; 1 no path, or the vehicle or "
@@ -52,6 +52,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="with --signing-key: first give the key to the vehicle "
                         "(SETUP_SIGNING), as a ground station does once over a trusted link")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_quiet_argument(parser)
     parser.set_defaults(handler=run_fly)
 
 
@@ -86,7 +87,7 @@ def run_fly(args: argparse.Namespace) -> int:
     check_mission(mission)
     options = FlightOptions(timeout=args.timeout, on_interrupt=args.on_interrupt,
                             signing_key=key, setup_signing=args.send_key,
-                            connect_timeout=args.connect_timeout)
+                            connect_timeout=args.connect_timeout, progress=progress_of(args))
     buildings = None
     if args.scene is not None:  # drawn under the flown track in the picture
         from urban.plot import scene_buildings
