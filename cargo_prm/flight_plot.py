@@ -152,22 +152,28 @@ def flight_figure(mission: Mission, flown: np.ndarray, log: list[dict],
 
     # ---- swing over time
     max_swing = None  # a vehicle without a load sensor (ArduCopter) reports no swing: NaN rows
-    if log:
+    sw = np.array([r.get("swing_deg", np.nan) for r in log], dtype=float)
+    if np.isfinite(sw).any():
         t = (np.array([r["time_boot_ms"] for r in log], dtype=float) - log[0]["time_boot_ms"]) / 1e3
-        sw = np.array([r.get("swing_deg", 0.0) for r in log], dtype=float)
-        max_swing = float(np.nanmax(sw)) if np.isfinite(sw).any() else None
-        swing.plot(t, sw, color="tab:orange", label="load swing" if max_swing is not None
-                   else "load swing (not reported by the vehicle)")
+        max_swing = float(np.nanmax(sw))
+        swing.plot(t, sw, color="tab:orange", label="load swing")
         over = sw > swing_bound_deg
         if over.any():
             swing.fill_between(t, swing_bound_deg, sw, where=over, color="tab:red", alpha=0.3,
                                label="over the bound")
-    swing.axhline(swing_bound_deg, color="k", ls="--", lw=0.8, label=f"bound {swing_bound_deg:g}"
-                  " deg")
-    swing.set_ylim(0, max(swing_bound_deg, max_swing or 0.0) * 1.15)
-    swing.set_xlabel("simulated time since the first telemetry [s]")
-    swing.set_ylabel("swing [deg]")
-    swing.legend(ncol=3, **BELOW)
+        swing.axhline(swing_bound_deg, color="k", ls="--", lw=0.8,
+                      label=f"bound {swing_bound_deg:g} deg")
+        swing.set_ylim(0, max(swing_bound_deg, max_swing) * 1.15)
+        swing.set_xlabel("simulated time since the first telemetry [s]")
+        swing.set_ylabel("swing [deg]")
+        swing.legend(ncol=3, **BELOW)
+    else:  # nothing to draw: say why instead of an empty axis
+        swing.text(0.5, 0.5, "swing not reported by this vehicle" if log else
+                   "no telemetry was logged", transform=swing.transAxes, ha="center",
+                   va="center", fontsize=11, color="0.3")
+        swing.set_xticks([])
+        swing.set_yticks([])
+    swing.set_title("load swing", fontsize=9)
 
     flown_m = float(np.linalg.norm(np.diff(flown, axis=0), axis=1).sum()) if len(flown) > 1 \
         else 0.0

@@ -68,3 +68,22 @@ def test_picture_has_title_buildings_and_both_tracks(tmp_path):
     for ax in (top, profile, swing):
         legend_box = ax.get_legend().get_window_extent()
         assert legend_box.y1 <= ax.get_window_extent().y0 + 1e-6
+
+
+def test_swing_panel_says_when_the_vehicle_reports_no_swing(tmp_path):
+    """ArduCopter has no load sensor: its rows carry NaN swing; the panel says so in words."""
+    mission = mission_from_enu_path(PATH, ORIGIN, name="copter")
+    flown = np.array([[0, 0, 0], [0, 0, 30], [100, 1, 40], [100, 80, 0]], dtype=float)
+    log = [{"time_boot_ms": 1000 * i, "swing_deg": float("nan")} for i in range(4)]
+    fig = flight_figure(mission, flown, log)
+    swing = fig.axes[2]
+    texts = [t.get_text() for t in swing.texts]
+    assert texts == ["swing not reported by this vehicle"]
+    assert not swing.lines and swing.get_legend() is None  # no empty curve, no bound line
+    assert "swing not reported" in fig._suptitle.get_text()
+    assert flight_figure(mission, flown, []).axes[2].texts[0].get_text() == \
+        "no telemetry was logged"
+    reported = flight_figure(mission, flown, [{"time_boot_ms": 0, "swing_deg": 2.0}]).axes[2]
+    assert not reported.texts and reported.lines  # a reported swing is drawn as before
+    plot_flight(tmp_path / "f.png", mission, flown, log)
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
