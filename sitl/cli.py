@@ -59,22 +59,40 @@ def default_home(world) -> tuple[float, float, float]:
     return float(lat), float(lon), float(alt)
 
 
+HOME_ABOVE_SURFACE_M = 2.0  # a home higher than this above the ground or roof below is refused
+
+
 def check_home(world, home) -> None:
-    """Refuse a home where the vehicle (1 m above the ground, its load hanging below) would
-    stand inside or touch a building."""
+    """Refuse a home where the vehicle, standing at the given altitude with its load resting
+    below it, would be inside or touch a building; a home on a free roof is allowed. Also
+    refused: a home below the ground, or more than ``HOME_ABOVE_SURFACE_M`` metres above the
+    ground or roof below it (the vehicle starts standing at home's altitude)."""
     import numpy as np
 
     from cargo_prm.missions.geo import geodetic_to_enu
+    from urban.flight_checks import rest_height
 
-    e, n, _ = np.asarray(geodetic_to_enu(home[0], home[1], home[2], *world.scene.origin),
+    e, n, u = np.asarray(geodetic_to_enu(home[0], home[1], home[2], *world.scene.origin),
                          float).reshape(-1)[:3]
-    at = np.array([[e, n, world.scene.ground_z + 1.0]])
+    ground = world.scene.ground_z
+    given = f"--home {home[0]:.6f},{home[1]:.6f},{home[2]:g}"
+    free = default_home(world)
+    hint = f"choose a free spot, e.g. --home {free[0]:.6f},{free[1]:.6f},{free[2]:.2f}"
+    if u < ground - 0.5:
+        raise InputError(f"{given} is {ground - u:.1f} m below the scene's ground "
+                         f"({world.scene.origin[2] + ground:.2f} m AMSL); {hint}")
+    at = np.array([[e, n, max(u, ground) + rest_height(world.checker)]])  # its centre at rest
     if world.checker.hits_scene(at)[0]:
-        free = default_home(world)
-        raise InputError(f"--home {home[0]:.6f},{home[1]:.6f},{home[2]:g} lies inside a building "
-                         f"of the scene ({e:.0f} m east, {n:.0f} m north of its "
-                         f"origin); choose a free spot, e.g. --home {free[0]:.6f},{free[1]:.6f},"
-                         f"{free[2]:.2f}")
+        raise InputError(f"{given} lies inside a building of the scene ({e:.0f} m east, "
+                         f"{n:.0f} m north of its origin, {u - ground:.1f} m above its ground) "
+                         f"or touches one; {hint}")
+    roof = world.checker.roof_below(at)[0]
+    surface = float(roof) if np.isfinite(roof) else ground
+    if u - surface > HOME_ABOVE_SURFACE_M:
+        what = "roof" if np.isfinite(roof) else "ground"
+        raise InputError(f"{given} is {u - surface:.1f} m above the {what} below it; the "
+                         f"vehicle starts standing at home: give the {what}'s altitude, "
+                         f"{world.scene.origin[2] + surface:.2f} m AMSL")
 
 
 def make_autopilot(listen: str, scene: Path | None, home, speedup: float, controller: str,

@@ -198,13 +198,13 @@ def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(mission, ardupilot, link_swing=None):
+    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
         def show(state, row):
             if row["alt_rel"] > 5.0:
                 raise KeyboardInterrupt
-        return show
+        return progress.task("flying"), show
 
-    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     log = tmp_path / "t.csv"
     try:
@@ -233,13 +233,13 @@ def test_ctrl_c_says_what_the_vehicle_will_do(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(mission, ardupilot, link_swing=None):
+    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
         def show(state, row):
             if row["alt_rel"] > 5.0:
                 raise KeyboardInterrupt
-        return show
+        return progress.task("flying"), show
 
-    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     try:
         with pytest.raises(flight.Interrupted, match="still flying in AUTO; without our "

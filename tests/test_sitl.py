@@ -271,3 +271,25 @@ def test_armed_on_the_ground_it_disarms_itself():
         assert not ap.vehicle.armed and "Disarming motors" in ap.events
     finally:
         ap.conn.close()
+
+
+def test_home_altitude_is_checked_where_given_a_roof_home_is_allowed():
+    """check_home looks at the given altitude: a free roof is a home, the inside of the same
+    building is not, nor a home in mid-air or under the ground."""
+    import numpy as np
+
+    from cargo_prm import InputError
+    from sitl.cli import check_home, default_home
+    from urban.world import UrbanWorld
+
+    world = UrbanWorld.load(None)
+    lat, lon, alt0 = world.scene.origin  # a building stands at the scene's origin
+    roof = float(world.checker.roof_below(np.array([[0.0, 0.0, 500.0]]))[0])
+    assert roof > 5.0
+    check_home(world, (lat, lon, alt0 + roof))  # on its roof: allowed
+    check_home(world, default_home(world))  # open ground: allowed
+    for alt, why in [(alt0, "inside a building"), (alt0 + roof / 2, "inside a building"),
+                     (alt0 + roof + 10.0, "above the roof below it"),
+                     (alt0 - 8.0, "below the scene's ground")]:
+        with pytest.raises(InputError, match=why):
+            check_home(world, (lat, lon, alt))
