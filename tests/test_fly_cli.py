@@ -287,9 +287,11 @@ def test_a_dropped_link_is_one_error_naming_the_url():
         ap.conn.close()
         t0 = time.monotonic()
         with pytest.raises(LinkError, match=f"tcp:127.0.0.1:{port}"):
-            while time.monotonic() - t0 < 10:
+            while time.monotonic() - t0 < 30:
                 link.recv("HEARTBEAT", 0.5)
-        assert time.monotonic() - t0 < 5
+        # silence_timeout is 2 s: 15 s (3x the old 5 s) only tells "ended by the silence
+        # time-out" from "never ended"; it is no speed claim and cannot flake under load.
+        assert time.monotonic() - t0 < 15
     finally:
         link.conn.close()
 

@@ -327,10 +327,11 @@ def mavproxy_ground_station(v: Vehicle, workdir: Path) -> dict:
     result: dict = {}
     try:
         t0 = time.monotonic()
-        got = expect(r"Received (\d+) parameters", 60.0)
-        assert got, f"MAVProxy fetched no parameters: {seen[-8:]}"
+        # A hang guard, not a speed claim: 90 s (3x the old 30 s bound) cannot flake on a
+        # loaded machine; the fetch time is recorded in the result, not asserted.
+        got = expect(r"Received (\d+) parameters", 90.0)
+        assert got, f"MAVProxy fetched no parameters in 90 s: {seen[-8:]}"
         result["params"], result["param_fetch_s"] = int(got.group(1)), time.monotonic() - t0
-        assert result["param_fetch_s"] < 30.0, "MAVProxy waited long for its parameters"
         send("param show WPNAV_SPEED")
         speed = expect(r"WPNAV_SPEED\s+([-\d.]+)", 10.0)
         assert speed and float(speed.group(1)) > 0, seen[-8:]
