@@ -91,6 +91,8 @@ class SitlConfig:
     default_streams: bool = False  # True: stream DEFAULT_RATES without being asked
     echo: bool = False  # print the vehicle's events (STATUSTEXT) on stdout
     signing_key: bytes | None = None  # MAVLink 2 signing: ignore unsigned messages
+    message_interval: bool = True  # False: refuse SET_MESSAGE_INTERVAL (UNSUPPORTED), as a
+    # vehicle that offers only REQUEST_DATA_STREAM (the client's fallback) does
 
 
 class Autopilot:
@@ -377,7 +379,7 @@ class Autopilot:
             self._ack(msg, c, ok)
         elif c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             name = MSG_NAMES.get(int(p[0]))
-            if name is None:
+            if name is None or not self.config.message_interval:
                 self._ack(msg, c, mav.MAV_RESULT_UNSUPPORTED)
                 return
             interval = p[1]

@@ -294,3 +294,60 @@ def test_home_altitude_is_checked_where_given_a_roof_home_is_allowed():
                      (alt0 - 8.0, "below the scene's ground")]:
         with pytest.raises(InputError, match=why):
             check_home(world, (lat, lon, alt))
+
+
+def _served(config):
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", config)
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    link = Link(f"tcp:127.0.0.1:{port}")
+
+    def close():
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+        link.conn.close()
+
+    return ap, link, close
+
+
+def test_a_mission_store_not_ready_is_backed_off_until_accepted():
+    """At speed-up 1 our vehicle answers MISSION_COUNT with NO_SPACE for its first
+    ``mission_ready_s`` (as ArduPilot at boot): the client waits and asks again."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    ap, link, close = _served(SitlConfig(home=HOME, speedup=1.0, mission_ready_s=4.0))
+    results = []
+    serve_items = link._serve_items
+
+    def spy(*args):
+        results.append(serve_items(*args))
+        return results[-1]
+
+    link._serve_items = spy
+    try:
+        link.wait_heartbeat()
+        items = mission_to_items(_mission())
+        link.upload_mission(items, verify=False)
+        assert results[0] == mav.MAV_MISSION_NO_SPACE and results[-1] == mav.MAV_MISSION_ACCEPTED
+        assert ap.now >= ap.config.mission_ready_s  # accepted only once the store was ready
+        assert len(ap.store.lists[0]) == len(items)
+    finally:
+        close()
+
+
+def test_a_vehicle_refusing_message_intervals_streams_by_request_data_stream():
+    """SET_MESSAGE_INTERVAL answered UNSUPPORTED: the client falls back to REQUEST_DATA_STREAM
+    and telemetry arrives."""
+    ap, link, close = _served(SitlConfig(home=HOME, speedup=5.0, message_interval=False))
+    try:
+        link.wait_heartbeat()
+        assert ap.rates["GLOBAL_POSITION_INT"] == 0.0  # nothing streams until asked
+        assert link.request_streams() == "data_stream"
+        for kind in ("GLOBAL_POSITION_INT", "SYS_STATUS"):
+            assert link.recv(kind, 20.0) is not None, kind  # 20 s: a hang guard only
+        assert ap.rates["GLOBAL_POSITION_INT"] > 0
+    finally:
+        close()
