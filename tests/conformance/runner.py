@@ -13,7 +13,7 @@ from pathlib import Path
 
 
 def main(argv: list[str]) -> int:
-    from tests.conformance.scenarios import NEEDS_SECOND_PORT, NEEDS_UDP, SCENARIOS
+    from tests.conformance.scenarios import NEEDS_SECOND_PORT, NEEDS_UDP, SCENARIOS, SLOW_SCENARIOS
     from tests.conformance.vehicles import started
 
     name, workdir = argv[0], Path(argv[1])
@@ -21,7 +21,7 @@ def main(argv: list[str]) -> int:
     try:
         with started("arducopter", udp=name in NEEDS_UDP,
                      second_port=name in NEEDS_SECOND_PORT) as vehicle:
-            result = SCENARIOS[name](vehicle, workdir)
+            result = {**SCENARIOS, **SLOW_SCENARIOS}[name](vehicle, workdir)
     except AssertionError as exc:
         print(f"FAIL {exc}", flush=True)
         return 1

@@ -396,9 +396,51 @@ def signed_flight(v: Vehicle, workdir: Path) -> dict:
     return {"flight_wall_s": summary["flight_wall_s"]}
 
 
+def cli_flies_demo_waypoints(v: Vehicle, workdir: Path) -> dict:
+    """The demo's exported ``.waypoints`` (planned downtown as ``cargo-prm demo`` does), flown
+    by the command line: ``cargo-prm fly --link URL --mission FILE``; completion, the telemetry
+    CSV and the picture are checked."""
+    from cargo_prm.missions import read_mission, write_mission
+    from tests.conformance.vehicles import ROOT
+    from urban.fly_cli import plan_mission
+
+    mission = plan_mission(None, None, None, hold=5.0)  # what demo plans and exports
+    wpl, log, plot = workdir / "mission.waypoints", workdir / "t.csv", workdir / "f.png"
+    write_mission(wpl, mission)
+    home = read_mission(wpl).home
+    assert abs(home.lat - v.home[0]) < 1e-6 and abs(home.lon - v.home[1]) < 1e-6  # same home
+    proc = subprocess.run([sys.executable, "-m", "cargo_prm.cli", "fly", "--link", v.url,
+                           "--mission", str(wpl), "--log", str(log), "--plot", str(plot),
+                           "--json", "--timeout", "400", "--connect-timeout", "30"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-1500:])
+    import json
+
+    summary = json.loads(proc.stdout.split("\nwrote ")[0])
+    assert summary["completion"] in ("last item reached", "the vehicle says complete",
+                                     "landed after the last item started",
+                                     "disarmed after the last item started"), summary
+    assert summary["items"] == len(mission.items)
+    assert proc.stdout.rstrip().endswith(f"wrote     {log}, {plot}")
+    assert "\r" not in proc.stderr  # progress off a terminal: plain lines
+    rows = log.read_text().splitlines()
+    assert rows[0] == "time_boot_ms,lat,lon,alt_rel,swing_deg" and len(rows) > 50
+    last = [float(x) if x else float("nan") for x in rows[-1].split(",")]
+    peak = max(float(r.split(",")[3]) for r in rows[1:])
+    goal = mission.items[-1]
+    import pymap3d
+
+    e, n, _ = pymap3d.geodetic2enu(last[1], last[2], v.home[2], goal.lat, goal.lon, v.home[2])
+    assert math.hypot(e, n) < 5.0 and last[3] < 1.5 and peak > 10.0, (e, n, last, peak)
+    assert plot.read_bytes()[:4] == b"\x89PNG" and plot.stat().st_size > 20_000
+    return {k: summary[k] for k in ("items", "completion", "flight_wall_s", "flight_vehicle_s",
+                                    "distance_m", "max_swing_deg")}
+
+
 SCENARIOS = {f.__name__: f for f in (upload_verify_download, arming, guided_takeoff,
                                       auto_to_completion, auto_ending_in_rtl, rtl, lossy_link,
                                       mavsdk_ground_station, mavproxy_ground_station,
                                       signed_flight)}
+SLOW_SCENARIOS = {f.__name__: f for f in (cli_flies_demo_waypoints,)}  # @pytest.mark.slow
 NEEDS_UDP = {"lossy_link"}
 NEEDS_SECOND_PORT = {"signed_flight"}

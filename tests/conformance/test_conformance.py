@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from tests.conformance.scenarios import NEEDS_UDP, SCENARIOS
+from tests.conformance.scenarios import NEEDS_UDP, SCENARIOS, SLOW_SCENARIOS
 from tests.conformance.vehicles import ROOT, arducopter_missing, started
 
 ARDUCOPTER_TIMEOUT_S = 240  # wall seconds for one scenario, boot and shutdown included
@@ -27,8 +27,25 @@ def test_ours(scenario, tmp_path):
         SCENARIOS[scenario](vehicle, tmp_path)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", list(SLOW_SCENARIOS))
+def test_ours_slow(scenario, tmp_path):
+    with started("ours") as vehicle:
+        SLOW_SCENARIOS[scenario](vehicle, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", list(SLOW_SCENARIOS))
+def test_arducopter_slow(scenario, tmp_path):
+    _on_arducopter(scenario, tmp_path, timeout_s=3 * ARDUCOPTER_TIMEOUT_S)  # plans first
+
+
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_arducopter(scenario, tmp_path):
+    _on_arducopter(scenario, tmp_path)
+
+
+def _on_arducopter(scenario, tmp_path, timeout_s: float = ARDUCOPTER_TIMEOUT_S) -> None:
     reason = arducopter_missing()
     if reason:
         pytest.skip(reason)
@@ -41,11 +58,11 @@ def test_arducopter(scenario, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
     try:
-        out, _ = proc.communicate(timeout=ARDUCOPTER_TIMEOUT_S)
+        out, _ = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)  # the runner and the ArduCopter it started
         out, _ = proc.communicate()
-        pytest.fail(f"{scenario} on ArduCopter ran past {ARDUCOPTER_TIMEOUT_S} s:\n{out[-2000:]}")
+        pytest.fail(f"{scenario} on ArduCopter ran past {timeout_s:g} s:\n{out[-2000:]}")
     lines = out.splitlines()
     results = [ln for ln in lines if ln.startswith("RESULT ")]
     assert proc.returncode == 0 and results, out[-3000:]
