@@ -115,12 +115,13 @@ def test_mission_commands_refuse_bad_files(tmp_path, capsys):
 def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     plot, table = tmp_path / "flight.png", tmp_path / "eval.json"
     code, out, err = run(capsys, "urban", "eval-controller", "--controller", "all", "--tasks",
-                         "6", "--plot", str(plot), "--json", str(table))
+                         "6", "--reference-tasks", "2", "--plot", str(plot), "--json", str(table))
     assert code == 0, err
-    rows = json.loads(table.read_text())
+    rows = json.loads(table.read_text())["baseline"]["rows"]
     assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc"]
     mpc = rows[4]
     assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
+    assert mpc["time_vs_optimum"] > 1.0  # slower than the full-bound reference it plans under
     assert rows[2]["violations"] >= 5  # the naive PD swings past the bound
     assert 0.0 <= rows[0]["shield_interventions"] < 0.5  # the shielded policy reports its share
     assert "shield_interventions" not in rows[1]  # the network alone has no shield
@@ -132,6 +133,30 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
     assert code == 2 and "needs" in one_line(err)
 
 
+def test_eval_controller_conditions_wind_and_declared_seeds(tmp_path, capsys):
+    plot, table = tmp_path / "flight.png", tmp_path / "eval.json"
+    code, out, err = run(capsys, "urban", "eval-controller", "--condition", "moving-start",
+                         "--controller", "rl-net", "--tasks", "4", "--seeds", "selection",
+                         "--wind", "2.5", "--plot", str(plot), "--json", str(table))
+    assert code == 0, err
+    report = json.loads(table.read_text())
+    entry = report["moving-start"]
+    assert entry["seed_set"] == "selection" and entry["task"]["wind_max"] == 2.5
+    row = entry["rows"][0]
+    assert row["tasks"] == 4 and {"timeouts", "band_violations", "violations"} <= set(row)
+    code, out, err = run(capsys, "urban", "eval-controller", "--condition", "pass-through",
+                         "--controller", "mpc,pd", "--tasks", "2", "--seed", "7",
+                         "--plot", str(plot), "--json", str(table))
+    assert code == 0, err
+    assert "(training set)" in out and "skipping  mpc" in out
+    assert [r["controller"] for r in json.loads(table.read_text())["pass-through"]["rows"]] \
+        == ["pd"]
+    code, _, err = run(capsys, "urban", "eval-controller", "--controller", "rl,lqr")
+    assert code == 2 and "unknown controller 'lqr'" in err
+    code, _, err = run(capsys, "urban", "eval-controller", "--wind", "-1", "--tasks", "2")
+    assert code == 2
+
+
 def test_geodetic_point_amsl_hint_outside_scene_and_early_output_check(tmp_path, capsys):
     from cargo_prm.missions.geo import enu_to_geodetic
 
@@ -139,8 +164,16 @@ def test_geodetic_point_amsl_hint_outside_scene_and_early_output_check(tmp_path,
     code, out, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
                          f"--start-geo={lat},{lon},30", "--goal", "36,36,20")
     line = one_line(err)
-    assert code == 2 and "altitude 30 m is metres above mean sea level (AMSL)" in line
-    assert "ground here is at 410.0 m AMSL" in line and "give 420-530" in line
+    assert code == 2 and "altitude 30 m is above mean sea level (AMSL)" in line
+    assert "ground here is at 410.0 m AMSL" in line and "under the floor of 10 m" in line
+    assert "give an altitude of 420-530 m" in line
+    lat, lon, alt = enu_to_geodetic(-30.0, -30.0, 190.0, 47.39, 8.515, 410.0)
+    code, out, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
+                         f"--start-geo={lat},{lon},{alt}", "--goal", "36,36,20")
+    line = one_line(err)
+    assert code == 2 and "is above mean sea level (AMSL)" in line
+    assert "190.0 m above ground, over the ceiling of 120 m" in line
+    assert "give an altitude of 420-530 m" in line
     code, _, err = run(capsys, "urban", "plan", "--scene", BLOCK, "--nodes", "100",
                        "--start-geo=48.0,9.0,430", "--goal", "36,36,20")
     line = one_line(err)
@@ -175,3 +208,13 @@ def test_urban_help_gives_unit_and_default_of_every_option(capsys):
             if name in ("h,", "-quiet"):
                 continue
             assert "default" in block, f"{argv} -{name} has no default in its help"
+
+
+def test_eval_controller_refuses_a_batch_too_big_for_memory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "urban", "eval-controller", "--tasks", "1000000000")
+    line = one_line(err)
+    assert code == 2, err
+    assert "flying 1,000,000,000 tasks as one batch needs about" in line
+    assert "available; use fewer --tasks" in line and "flying" not in out
+    assert list(tmp_path.iterdir()) == []
