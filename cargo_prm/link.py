@@ -38,7 +38,8 @@ from cargo_prm.errors import InputError, LinkError  # noqa: E402
 from cargo_prm.link_flight import COPTER_MODES, FlightControl  # noqa: E402
 from cargo_prm.link_missions import MissionTransfer  # noqa: E402
 
-__all__ = ["COPTER_MODES", "Link", "LinkConfig", "LinkError", "check_url", "read_signing_key"]
+__all__ = ["COPTER_MODES", "Link", "LinkConfig", "LinkError", "check_url", "parse_url",
+           "read_signing_key"]
 
 URL_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:", "serial:", "/dev/",
                 "COM")
@@ -72,15 +73,64 @@ class LinkConfig:
     streams: dict = field(default_factory=lambda: dict(STREAMS))
 
 
-def check_url(url: str) -> str:
+NET_PREFIXES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:")
+URL_FORMS = ("udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, udpbcast:HOST:PORT, "
+             "tcp:HOST:PORT, tcpin:HOST:PORT (PORT 1-65535), or a serial device: /dev/ttyUSB0, "
+             "serial:/dev/ttyUSB0[:BAUD], COM3")
+
+
+def _bad_url(url, why: str) -> InputError:
+    return InputError(f"link URL {url!r} {why}; use {URL_FORMS}")
+
+
+def parse_url(url: str) -> tuple[str, int]:
+    """Check a link URL before anything is opened and return pymavlink's device string and the
+    serial baud rate (bits/s; 115200 unless ``serial:DEV:BAUD`` gives one). Network forms need a
+    non-empty host that resolves and an integer port 1-65535; serial devices must exist.
+    Raises :class:`InputError` (a bad URL) otherwise."""
+    import socket
+
     if not isinstance(url, str) or not url.startswith(URL_PREFIXES):
-        raise InputError(f"link URL {url!r} is not one pymavlink understands; use udp:HOST:PORT, "
-                         "udpin:, udpout:, tcp:HOST:PORT or a serial device such as /dev/ttyUSB0")
+        raise _bad_url(url, "is not one pymavlink understands")
+    if url.startswith(NET_PREFIXES):
+        rest = url.split(":", 1)[1]
+        host, sep, port_text = rest.rpartition(":")
+        if not sep:
+            raise _bad_url(url, "lacks HOST:PORT" if not rest else "lacks its :PORT")
+        if not host:
+            raise _bad_url(url, "lacks its HOST")
+        if ":" in host:
+            raise _bad_url(url, f"has host {host!r}; give a host name or IPv4 address")
+        if not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+            raise _bad_url(url, f"has port {port_text!r}, not an integer 1-65535")
+        try:
+            socket.getaddrinfo(host, int(port_text), socket.AF_INET)
+        except (OSError, UnicodeError):
+            raise _bad_url(url, f"names host {host!r}, which does not resolve") from None
+        return url, 115200
+    if url.startswith("COM"):
+        return url, 115200
+    device, baud = url.removeprefix("serial:"), 115200
+    head, sep, tail = device.rpartition(":")
+    if sep:
+        if not tail.isdigit() or int(tail) <= 0:
+            raise _bad_url(url, f"has baud rate {tail!r}, not a positive integer")
+        device, baud = head, int(tail)
+    if not device.startswith("/dev/") or not os.path.exists(device):
+        raise _bad_url(url, f"names serial device {device!r}, which does not exist")
+    return device, baud
+
+
+def check_url(url: str) -> str:
+    """``url`` if :func:`parse_url` accepts it (else :class:`InputError`)."""
+    parse_url(url)
     return url
 
 
 def read_signing_key(path) -> bytes:
-    """A MAVLink 2 signing key from a file: 64 hex digits (32 bytes) or 32 raw bytes."""
+    """A MAVLink 2 signing key from a file, decided by content: a text file of hex digits
+    (whitespace ignored) must hold exactly 64 of them (32 bytes); otherwise the file must be
+    exactly 32 raw bytes. Anything else is an :class:`InputError`."""
     from pathlib import Path
 
     path = Path(path)
@@ -88,16 +138,17 @@ def read_signing_key(path) -> bytes:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read signing key {path}: {exc.strerror or exc}") from None
-    text = data.strip()
-    try:
-        if len(text) == 64:
-            return bytes.fromhex(text.decode("ascii"))
-    except (UnicodeDecodeError, ValueError):
-        pass
-    if len(data) == 32:
+    digits = bytes(b for b in data if b not in b" \t\r\n\v\f")
+    fix = "make one with: python -c \"import secrets; print(secrets.token_hex(32))\""
+    if digits and all(b in b"0123456789abcdefABCDEF" for b in digits):  # a text file of hex
+        if len(digits) != 64:
+            raise InputError(f"signing key {path} holds {len(digits)} hex digits, not 64 "
+                             f"(32 bytes); {fix}")
+        return bytes.fromhex(digits.decode("ascii"))
+    if len(data) == 32:  # raw bytes (not hex text)
         return data
-    raise InputError(f"signing key {path} must hold 64 hex digits (32 bytes) or 32 raw bytes; "
-                     "make one with: python -c \"import secrets; print(secrets.token_hex(32))\"")
+    raise InputError(f"signing key {path} must hold 64 hex digits (32 bytes) or 32 raw bytes, "
+                     f"not {len(data)} bytes of other content; {fix}")
 
 
 class Link(MissionTransfer, FlightControl):
@@ -171,11 +222,14 @@ class Link(MissionTransfer, FlightControl):
     def _open(self, url: str):
         """Open the link; TCP is retried quietly until ``heartbeat_timeout`` (pymavlink's own
         retries print "Connection refused sleeping" lines)."""
+        device, baud = parse_url(url)
         deadline = time.monotonic() + self.config.heartbeat_timeout
         while True:
             try:
-                return self.mavutil.mavlink_connection(url, source_system=255,
+                return self.mavutil.mavlink_connection(device, baud=baud, source_system=255,
                                                        source_component=190, retries=0)
+            except (ValueError, OverflowError) as exc:  # pymavlink's own parsing, as a backstop
+                raise _bad_url(url, f"is refused by pymavlink ({exc})") from None
             except OSError as exc:
                 refused = isinstance(exc, ConnectionRefusedError)
                 if not refused or time.monotonic() > deadline:

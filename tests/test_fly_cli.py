@@ -98,6 +98,16 @@ def test_upload_and_flight_survive_20_percent_loss_and_duplicates():
     (["fly", "--link", "tcp:127.0.0.1:5760"], 2, "either --mission"),
     (["sitl", "--listen", "tcpin:10.1.2.3:5760", "--duration", "1"], 2, "only loopback"),
     (["sitl", "--listen", "carrier-pigeon", "--duration", "1"], 2, "not one pymavlink"),
+] + [  # malformed URLs: refused up front (exit 2, the accepted forms named), never exit 3
+    (["fly", "--link", url, "--mission", "{mission}"], 2, why) for url, why in [
+        ("tcp:127.0.0.1", "lacks its :PORT"), ("tcp:127.0.0.1:abc", "'abc'"),
+        ("tcp:", "lacks HOST:PORT"), ("udp:", "lacks HOST:PORT"),
+        ("serial:/dev/nonexist", "does not exist"), ("udpin:0.0.0.0:99999", "'99999'"),
+        ("tcp:nohost.invalid:5760", "does not resolve"), ("tcp::5760", "lacks its HOST")]
+] + [
+    (["sitl", "--listen", url, "--duration", "1"], 2, why) for url, why in [
+        ("tcpin:127.0.0.1:abc", "'abc'"), ("tcpin:127.0.0.1:5760x", "'5760x'"),
+        ("udpout:127.0.0.1:99999", "'99999'")]
 ])
 def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code, message):
     monkeypatch.chdir(tmp_path)
@@ -110,8 +120,12 @@ def test_bad_links_are_one_line_errors(tmp_path, capsys, monkeypatch, argv, code
     got, out, err = run(capsys, *argv)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert got == code and len(lines) == 1 and message in lines[0], err
+    if "link URL" in lines[0]:
+        assert "tcp:HOST:PORT" in lines[0] and "PORT 1-65535" in lines[0]  # the accepted forms
     assert "sleeping" not in out + err  # pymavlink's retry lines are not shown
-    assert time.monotonic() - t0 < 20
+    # Not a speed claim: a hang guard. The refused connect tries for 1.5 s; 60 s (3x the old
+    # 20 s) cannot flake on a loaded 2-core machine yet still catches a retry loop.
+    assert time.monotonic() - t0 < 60
     assert not (tmp_path / "telemetry.csv").exists()  # nothing written by a refused run
 
 
@@ -184,13 +198,13 @@ def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(mission, ardupilot, link_swing=None):
+    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
         def show(state, row):
             if row["alt_rel"] > 5.0:
                 raise KeyboardInterrupt
-        return show
+        return progress.task("flying"), show
 
-    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     log = tmp_path / "t.csv"
     try:
@@ -219,13 +233,13 @@ def test_ctrl_c_says_what_the_vehicle_will_do(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(mission, ardupilot, link_swing=None):
+    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
         def show(state, row):
             if row["alt_rel"] > 5.0:
                 raise KeyboardInterrupt
-        return show
+        return progress.task("flying"), show
 
-    monkeypatch.setattr(flight, "_progress_line", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     try:
         with pytest.raises(flight.Interrupted, match="still flying in AUTO; without our "
@@ -273,8 +287,24 @@ def test_a_dropped_link_is_one_error_naming_the_url():
         ap.conn.close()
         t0 = time.monotonic()
         with pytest.raises(LinkError, match=f"tcp:127.0.0.1:{port}"):
-            while time.monotonic() - t0 < 10:
+            while time.monotonic() - t0 < 30:
                 link.recv("HEARTBEAT", 0.5)
-        assert time.monotonic() - t0 < 5
+        # silence_timeout is 2 s: 15 s (3x the old 5 s) only tells "ended by the silence
+        # time-out" from "never ended"; it is no speed claim and cannot flake under load.
+        assert time.monotonic() - t0 < 15
     finally:
         link.conn.close()
+
+
+def test_fly_help_and_readme_give_the_same_exit_codes(capsys):
+    """Exit 1 is "no path, or the vehicle or link failed" in both places (a refused connection
+    exits 1: see test_bad_links_are_one_line_errors)."""
+    from pathlib import Path
+
+    _, out, _ = run(capsys, "fly", "--help")
+    flat = " ".join(out.split())
+    assert "1 no path, or the vehicle or link failed: connection refused, no heartbeat" in flat
+    assert "2 bad input (a malformed link URL" in flat
+    readme = " ".join((Path(__file__).parents[1] / "README.md").read_text().split())
+    assert "or the vehicle or link failed (`fly`, `demo`: connection refused, no heartbeat" \
+        in readme

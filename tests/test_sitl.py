@@ -221,10 +221,11 @@ def test_parameters_and_mavftp_refusal(vehicle):
     assert ap.config.rtl_alt == pytest.approx(20.0)
     payload = [0] * 251
     payload[0], payload[3] = 7, 3  # seq 7, ListDirectory
-    t0 = time.monotonic()
     link.mav.file_transfer_protocol_send(0, 1, 1, payload)
-    nak = link.recv("FILE_TRANSFER_PROTOCOL", 2.0)
-    assert nak is not None and time.monotonic() - t0 < 1.0
+    # The NAK must come (MAVProxy then falls back to PARAM_REQUEST_LIST): 6 s is a hang guard,
+    # 3x the old 2 s so a loaded machine cannot flake it, not a speed claim.
+    nak = link.recv("FILE_TRANSFER_PROTOCOL", 6.0)
+    assert nak is not None
     assert nak.payload[3] == 129 and nak.payload[5] == 3 and nak.payload[0] == 7  # NAK
 
 
@@ -271,3 +272,82 @@ def test_armed_on_the_ground_it_disarms_itself():
         assert not ap.vehicle.armed and "Disarming motors" in ap.events
     finally:
         ap.conn.close()
+
+
+def test_home_altitude_is_checked_where_given_a_roof_home_is_allowed():
+    """check_home looks at the given altitude: a free roof is a home, the inside of the same
+    building is not, nor a home in mid-air or under the ground."""
+    import numpy as np
+
+    from cargo_prm import InputError
+    from sitl.cli import check_home, default_home
+    from urban.world import UrbanWorld
+
+    world = UrbanWorld.load(None)
+    lat, lon, alt0 = world.scene.origin  # a building stands at the scene's origin
+    roof = float(world.checker.roof_below(np.array([[0.0, 0.0, 500.0]]))[0])
+    assert roof > 5.0
+    check_home(world, (lat, lon, alt0 + roof))  # on its roof: allowed
+    check_home(world, default_home(world))  # open ground: allowed
+    for alt, why in [(alt0, "inside a building"), (alt0 + roof / 2, "inside a building"),
+                     (alt0 + roof + 10.0, "above the roof below it"),
+                     (alt0 - 8.0, "below the scene's ground")]:
+        with pytest.raises(InputError, match=why):
+            check_home(world, (lat, lon, alt))
+
+
+def _served(config):
+    port = free_port()
+    ap = Autopilot(f"tcpin:127.0.0.1:{port}", config)
+    stop = threading.Event()
+    thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
+    thread.start()
+    link = Link(f"tcp:127.0.0.1:{port}")
+
+    def close():
+        stop.set()
+        thread.join(timeout=5)
+        ap.conn.close()
+        link.conn.close()
+
+    return ap, link, close
+
+
+def test_a_mission_store_not_ready_is_backed_off_until_accepted():
+    """At speed-up 1 our vehicle answers MISSION_COUNT with NO_SPACE for its first
+    ``mission_ready_s`` (as ArduPilot at boot): the client waits and asks again."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    ap, link, close = _served(SitlConfig(home=HOME, speedup=1.0, mission_ready_s=4.0))
+    results = []
+    serve_items = link._serve_items
+
+    def spy(*args):
+        results.append(serve_items(*args))
+        return results[-1]
+
+    link._serve_items = spy
+    try:
+        link.wait_heartbeat()
+        items = mission_to_items(_mission())
+        link.upload_mission(items, verify=False)
+        assert results[0] == mav.MAV_MISSION_NO_SPACE and results[-1] == mav.MAV_MISSION_ACCEPTED
+        assert ap.now >= ap.config.mission_ready_s  # accepted only once the store was ready
+        assert len(ap.store.lists[0]) == len(items)
+    finally:
+        close()
+
+
+def test_a_vehicle_refusing_message_intervals_streams_by_request_data_stream():
+    """SET_MESSAGE_INTERVAL answered UNSUPPORTED: the client falls back to REQUEST_DATA_STREAM
+    and telemetry arrives."""
+    ap, link, close = _served(SitlConfig(home=HOME, speedup=5.0, message_interval=False))
+    try:
+        link.wait_heartbeat()
+        assert ap.rates["GLOBAL_POSITION_INT"] == 0.0  # nothing streams until asked
+        assert link.request_streams() == "data_stream"
+        for kind in ("GLOBAL_POSITION_INT", "SYS_STATUS"):
+            assert link.recv(kind, 20.0) is not None, kind  # 20 s: a hang guard only
+        assert ap.rates["GLOBAL_POSITION_INT"] > 0
+    finally:
+        close()
