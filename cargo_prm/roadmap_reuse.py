@@ -10,6 +10,8 @@ Options left out take the file's values.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from cargo_prm.errors import RoadmapFileError
@@ -77,3 +79,26 @@ def load_for_reuse(path: Path, planner: LocalPlanner, asked: dict, rebuild: bool
             f"{path} holds a roadmap with {held}, not the {wanted} asked for; add --rebuild to "
             "build it anew and overwrite the file, or leave those options out to use it")
     return roadmap
+
+
+def reuse_or_build(path: Path | None, planner: LocalPlanner, asked: dict, rebuild: bool,
+                   build: Callable[[], Roadmap]) -> tuple[Roadmap, str, float]:
+    """The roadmap of a planning command: ``path``'s when it can serve (:func:`load_for_reuse`),
+    else ``build()``, saved to ``path`` when one is given (a roadmap is valid whatever the query
+    finds: it is saved at once and kept on no path).
+
+    Returns:
+        the roadmap, where it came from (for the command's ``roadmap`` line) and the build time
+        in seconds (0 when loaded).
+    """
+    roadmap = load_for_reuse(path, planner, asked, rebuild) if path is not None else None
+    if roadmap is not None:
+        return roadmap, f"loaded from {path}", 0.0
+    t0 = time.perf_counter()
+    roadmap = build()
+    t_build = time.perf_counter() - t0
+    origin = "built"
+    if path is not None:
+        roadmap.save(path)
+        origin += f", saved to {path}"
+    return roadmap, origin, t_build

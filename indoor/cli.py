@@ -128,7 +128,7 @@ def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.path_io import write_path
     from cargo_prm.query import check_endpoints, query
     from cargo_prm.roadmap import Roadmap
-    from cargo_prm.roadmap_reuse import load_for_reuse
+    from cargo_prm.roadmap_reuse import reuse_or_build
     from indoor.world import DEFAULT_GOAL, DEFAULT_START, IndoorWorld
 
     if args.map is not None and (args.start is None or args.goal is None):
@@ -159,26 +159,16 @@ def run_plan(args: argparse.Namespace) -> int:
         planner = make_rl_planner(world, policy, rl_config_from(args, seed=args.seed or 0))
     check_endpoints(world.space, planner, start, goal)  # before minutes of building
     with outputs:
-        roadmap = None
-        if args.roadmap is not None:
-            roadmap = load_for_reuse(args.roadmap, planner, asked_settings(args), args.rebuild)
-        if roadmap is not None:
-            origin, t_build = f"loaded from {args.roadmap}", 0.0
-        else:
+        def build() -> Roadmap:
             distance, k = connection_of(args)
-            nodes = args.nodes or DEFAULT_NODES
-            seed = args.seed or 0
+            nodes, seed = args.nodes or DEFAULT_NODES, args.seed or 0
             print(f"settings  {nodes} nodes, {rule_text(distance, k)}, seed {seed}; "
                   "building ...", flush=True)
-            t1 = time.perf_counter()
-            roadmap = Roadmap.build(world.space, planner, nodes, connection_distance=distance,
-                                    k=k, seed=seed, meta=world.meta(), progress=progress)
-            t_build = time.perf_counter() - t1
-            origin = "built"
-            if args.roadmap is not None:
-                # the roadmap is valid whatever the query finds: saved now, kept on no path
-                roadmap.save(args.roadmap)
-                origin += f", saved to {args.roadmap}"
+            return Roadmap.build(world.space, planner, nodes, connection_distance=distance,
+                                 k=k, seed=seed, meta=world.meta(), progress=progress)
+
+        roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, asked_settings(args),
+                                                  args.rebuild, build)
         info = roadmap.summary()
         rule = rule_text(info["connection_distance"], info["k"])
         kind = "PRM-RL, directed" if policy is not None else "PRM-SL"

@@ -137,7 +137,7 @@ def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.outputs import OutputFiles
     from cargo_prm.query import query
     from cargo_prm.roadmap import Roadmap
-    from cargo_prm.roadmap_reuse import load_for_reuse
+    from cargo_prm.roadmap_reuse import reuse_or_build
     from urban.collision import AltitudeBand
     from urban.world import UrbanWorld
 
@@ -168,26 +168,17 @@ def run_plan(args: argparse.Namespace) -> int:
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
     planner = world.planner
     with outputs:
-        roadmap = None
-        if args.roadmap is not None:
-            roadmap = load_for_reuse(args.roadmap, planner, _asked(args), args.rebuild)
-        if roadmap is not None:
-            origin, t_build = f"loaded from {args.roadmap}", 0.0
-        else:
+        def build() -> Roadmap:
             distance = None if args.k else (args.connection_distance
                                             or DEFAULT_CONNECTION_DISTANCE)
             nodes, seed = args.nodes or DEFAULT_NODES, args.seed or 0
             print(f"settings  {nodes} nodes, {_rule(distance, args.k)}, seed {seed}; "
                   "building ...", flush=True)
-            t1 = time.perf_counter()
-            roadmap = Roadmap.build(world.space, planner, nodes, connection_distance=distance,
-                                    k=args.k, seed=seed, meta=world.meta(), progress=progress)
-            t_build = time.perf_counter() - t1
-            origin = "built"
-            if args.roadmap is not None:
-                # the roadmap is valid whatever the query finds: saved now, kept on no path
-                roadmap.save(args.roadmap)
-                origin += f", saved to {args.roadmap}"
+            return Roadmap.build(world.space, planner, nodes, connection_distance=distance,
+                                 k=args.k, seed=seed, meta=world.meta(), progress=progress)
+
+        roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, _asked(args),
+                                                  args.rebuild, build)
         info = roadmap.summary()
         rule = _rule(info["connection_distance"], info["k"])
         print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
