@@ -491,7 +491,7 @@ class Autopilot:
         elif item.command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._set_mode(MODES["RTL"])
         elif item.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
-            v.target = self._item_target(item)
+            v.fly_leg(self._item_target(item))
         else:  # DO_ commands and the like: nothing to fly
             self._item_done(item)
 

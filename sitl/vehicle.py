@@ -52,7 +52,8 @@ class Vehicle:
         self.landed = True
         self.crashed = False
         self.floor = 0.0  # touchdown height, m up in the home frame (sitl.touchdown)
-        self.target: np.ndarray | None = None
+        self._target: np.ndarray | None = None
+        self.leg_start: np.ndarray | None = None  # AUTO legs: tracks leg_start -> target
         self.time = 0.0
         self.max_swing = 0.0
         self.swing_violations = 0
@@ -64,6 +65,25 @@ class Vehicle:
 
         self._packed = pack(self.params)
         warm_up()  # compile before the link is up, not mid-flight
+
+    # ----------------------------------------------------------------- targets
+    @property
+    def target(self) -> np.ndarray | None:
+        """Where guidance flies to (home-frame ENU metres), or None to hold nothing."""
+        return self._target
+
+    @target.setter
+    def target(self, value: np.ndarray | None) -> None:
+        # a target set directly (take-off, land, RTL, GUIDED) is flown to as a point
+        self._target = value
+        self.leg_start = None
+
+    def fly_leg(self, target: np.ndarray) -> None:
+        """Fly the straight line from here to ``target`` (an AUTO waypoint leg), as ArduCopter's
+        waypoint navigation tracks the segment between waypoints rather than heading for the
+        point: the roadmap checked that segment, not the curve a point-seeking law would fly."""
+        self.target = np.asarray(target, dtype=float)
+        self.leg_start = self.position.copy()
 
     # ----------------------------------------------------------------- state
     @property
@@ -89,6 +109,8 @@ class Vehicle:
             return self._a_prev
         x, v = self.position, self.velocity
         e = self.target - x
+        if self.leg_start is not None:  # chase a carrot on the leg, one lookahead ahead
+            e = self._carrot(x) - x
         if self.policy is not None and np.linalg.norm(e) < 15.0:
             from urban.swingfree import build_observation
 
@@ -112,6 +134,18 @@ class Vehicle:
         a[:2] = self._a_prev[:2] + np.clip(a[:2] - self._a_prev[:2], -step_max, step_max)
         self._a_prev = a
         return a
+
+    def _carrot(self, x: np.ndarray) -> np.ndarray:
+        """The point of the leg ``leg_start -> target`` one lookahead (v_max / kp, the distance
+        at which the position loop asks for full speed) beyond the vehicle's projection on it."""
+        a, b = self.leg_start, self.target
+        d = b - a
+        length = float(np.linalg.norm(d))
+        if length < 1e-6:
+            return b
+        u = d / length
+        s = min(max(float(np.dot(x - a, u)), 0.0), length)
+        return a + min(s + self.gains.v_max / self.gains.kp, length) * u
 
     def step(self, dt: float) -> list[str]:
         """Advance ``dt`` seconds; returns events ("crash", "swing", "landed") for the link."""

@@ -351,3 +351,35 @@ def test_a_vehicle_refusing_message_intervals_streams_by_request_data_stream():
         assert ap.rates["GLOBAL_POSITION_INT"] > 0
     finally:
         close()
+
+
+def _worst_distance_from_the_leg(straight: bool) -> float:
+    """Fly from (0, 0, 60) to (200, 0, 20) m ENU; the largest distance from that segment."""
+    from sitl.vehicle import Vehicle
+
+    v = Vehicle()
+    v.armed, v.landed = True, False
+    v.state[0, :3] = [0.0, 0.0, 60.0]
+    a, b = np.array([0.0, 0.0, 60.0]), np.array([200.0, 0.0, 20.0])
+    if straight:
+        v.fly_leg(b)
+    else:
+        v.target = b
+    u = (b - a) / np.linalg.norm(b - a)
+    worst = 0.0
+    for _ in range(1200):  # 120 s of simulated time
+        v.step(0.1)
+        d = v.position - a
+        worst = max(worst, float(np.linalg.norm(d - np.clip(d @ u, 0, 200 * 1.0198) * u)))
+        if np.linalg.norm(v.position - b) < 1.0:
+            break
+    assert np.linalg.norm(v.position - b) < 1.0, "the leg was not flown to its end"
+    return worst
+
+
+def test_auto_legs_follow_the_straight_segment_the_roadmap_checked():
+    """AUTO waypoint legs track the segment between waypoints (as ArduCopter's waypoint
+    navigation does), not the curve a point-seeking law flies: that one descends 40 m within
+    the first ~20 s while crossing only 80 m, far below the checked segment."""
+    assert _worst_distance_from_the_leg(straight=True) < 1.5
+    assert _worst_distance_from_the_leg(straight=False) > 10.0
