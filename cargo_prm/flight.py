@@ -198,18 +198,17 @@ def _interrupt(link, action: str, modes: dict) -> str:
     """Do what ``--on-interrupt`` asks and say what the vehicle does now."""
     m = link.mavutil.mavlink
     try:
-        if action == "rtl":
+        if action in ("rtl", "land"):
+            mode, command, does = {
+                "rtl": ("RTL", m.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                        "returns to launch and lands there"),
+                "land": ("LAND", m.MAV_CMD_NAV_LAND, "lands where it is"),
+            }[action]
             if link.ardupilot:
-                link.set_mode(modes["RTL"])
+                link.set_mode(modes[mode])
             else:
-                link.command(m.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            return "interrupted: sent RTL; the vehicle returns to launch and lands there"
-        if action == "land":
-            if link.ardupilot:
-                link.set_mode(modes["LAND"])
-            else:
-                link.command(m.MAV_CMD_NAV_LAND)
-            return "interrupted: sent LAND; the vehicle lands where it is"
+                link.command(command)
+            return f"interrupted: sent {mode}; the vehicle {does}"
     except (CargoPrmError, OSError) as exc:
         return (f"interrupted, and the {action.upper()} command failed ({exc}); the vehicle is "
                 "still flying in AUTO: take over with another ground station")

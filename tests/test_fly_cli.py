@@ -187,6 +187,14 @@ def test_a_mission_beyond_mavlinks_limit_is_refused_before_connecting(tmp_path, 
     assert code == 2 and "at most 65535" in err and "internal error" not in err
 
 
+def _interrupt_when_up(progress, mission, ardupilot, link_swing=None):
+    """A flight-progress stand-in that presses Ctrl-C once the vehicle is 5 m up."""
+    def show(state, row):
+        if row["alt_rel"] > 5.0:
+            raise KeyboardInterrupt
+    return progress.task("flying"), show
+
+
 def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     """The telemetry CSV is flushed row by row: an interrupted flight keeps what was flown;
     --on-interrupt rtl sends the vehicle home and says so."""
@@ -198,13 +206,7 @@ def test_ctrl_c_keeps_the_log_and_commands_rtl(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
-        def show(state, row):
-            if row["alt_rel"] > 5.0:
-                raise KeyboardInterrupt
-        return progress.task("flying"), show
-
-    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", _interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     log = tmp_path / "t.csv"
     try:
@@ -233,13 +235,7 @@ def test_ctrl_c_says_what_the_vehicle_will_do(tmp_path, monkeypatch):
     thread = threading.Thread(target=serve, args=(ap, stop), daemon=True)
     thread.start()
 
-    def interrupt_when_up(progress, mission, ardupilot, link_swing=None):
-        def show(state, row):
-            if row["alt_rel"] > 5.0:
-                raise KeyboardInterrupt
-        return progress.task("flying"), show
-
-    monkeypatch.setattr(flight, "_flight_progress", interrupt_when_up)
+    monkeypatch.setattr(flight, "_flight_progress", _interrupt_when_up)
     mission = mission_from_enu_path(np.array([[0, 0, 10.0], [40, 0, 10.0]]), HOME)
     try:
         with pytest.raises(flight.Interrupted, match="still flying in AUTO; without our "
