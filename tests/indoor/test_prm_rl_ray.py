@@ -1,0 +1,32 @@
+"""The PRM-RL roadmap built on a local Ray of 2 workers is the single-process roadmap (same
+seed): edges, costs and success rates bit for bit. Slow: starting Ray and its workers takes
+about 10-20 s on the 2-core machine."""
+
+import numpy as np
+import pytest
+import torch
+
+from cargo_prm import Roadmap
+from indoor.prm_rl import RLPlannerConfig, load_policy, make_rl_planner, robot_for
+from indoor.world import IndoorWorld
+
+pytest.importorskip("ray")
+
+
+@pytest.mark.slow
+def test_two_ray_workers_build_the_single_process_roadmap():
+    from cargo_prm.sharding import RayExecutor, ShardedPlanner
+
+    torch.set_num_threads(1)
+    world = IndoorWorld.load()
+    planner = make_rl_planner(world, load_policy(None, robot=robot_for(world)),
+                              RLPlannerConfig(n_rollouts=6, threshold=0.6, confidence=None))
+    single = Roadmap.build(world.space, planner, 60, connection_distance=4.0, seed=3)
+    with RayExecutor(workers=2) as executor:
+        wrapped = ShardedPlanner(planner, executor, largest_shard=64)
+        shard = Roadmap.build(world.space, wrapped, 60, connection_distance=4.0, seed=3)
+    assert 0 < single.n_edges < single.stats["candidates"]  # the agent refused some edges
+    for key in ("nodes", "edges", "cost", "success_rate"):
+        assert np.array_equal(getattr(shard, key), getattr(single, key))
+    # the same rollouts ran, all on the workers (the local planner simulated only the first)
+    assert wrapped.rollout_steps == planner.rollout_steps > 0
