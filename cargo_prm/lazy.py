@@ -35,6 +35,7 @@ from __future__ import annotations
 import json
 import time
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 
@@ -71,6 +72,7 @@ class EdgeEstimate:
             estimate is ``max(length - goal_radius, 0) / speed`` seconds (PRM-RL's cost is the
             mean flight time).
         goal_radius: the planner's arrival tolerance, same units as the space.
+        min_cost: no edge costs less than this (e.g. one control step, s).
         prefilter: the planner's edges are straight segments: candidates whose segment the
             checker blocks are dropped at build time. Off for agents that may bend around
             corners.
@@ -78,6 +80,7 @@ class EdgeEstimate:
 
     speed: float | None = None
     goal_radius: float = 0.0
+    min_cost: float = 0.0
     prefilter: bool = False
 
     def __post_init__(self) -> None:
@@ -87,9 +90,9 @@ class EdgeEstimate:
     def cost(self, planner: LocalPlanner, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(m,) optimistic costs of edges ``a[i] -> b[i]``."""
         d = planner.space.distance(np.atleast_2d(a), np.atleast_2d(b))
-        if self.speed is None:
-            return d
-        return np.maximum(d - self.goal_radius, 0.0) / self.speed
+        if self.speed is not None:
+            d = np.maximum(d - self.goal_radius, 0.0) / self.speed
+        return np.maximum(d, self.min_cost)
 
 
 class DeferredPlanner:
@@ -484,3 +487,28 @@ def _best_route(size: int, src: np.ndarray, dst: np.ndarray, cost: np.ndarray,
     order = np.argsort(keys, kind="stable")
     at = order[np.searchsorted(keys[order], seq[:-1] * size + seq[1:])]
     return live[at]
+
+
+def lazy_reuse_or_build(path: FilePath | None, planner: LocalPlanner, asked: dict,
+                        rebuild: bool, build: Callable[[], LazyRoadmap]
+                        ) -> tuple[LazyRoadmap, str, float]:
+    """:func:`cargo_prm.roadmap_reuse.reuse_or_build` for lazy roadmaps: the ``path`` file's
+    roadmap with its cached verdicts when it can serve (same checks: map, planner, settings
+    asked), else ``build()``, saved to ``path`` at once when one is given.
+
+    Returns:
+        the roadmap, where it came from and the build time in seconds (0 when loaded).
+    """
+    from cargo_prm.roadmap_reuse import load_for_reuse
+
+    plain = load_for_reuse(path, planner, asked, rebuild) if path is not None else None
+    if plain is not None:
+        return LazyRoadmap.load(path), f"loaded from {path}", 0.0
+    t0 = time.perf_counter()
+    lazy = build()
+    t_build = time.perf_counter() - t0
+    origin = "built"
+    if path is not None:
+        lazy.save(path)
+        origin += f", saved to {path}"
+    return lazy, origin, t_build

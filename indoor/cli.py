@@ -80,10 +80,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--objective", choices=("cost", "reliability"), default="cost",
                       help="cost: shortest (sl) or fastest (rl); reliability: highest product "
                            "of edge success rates (default: cost)")
-    from indoor.rl_cli import add_rl_arguments
+    from indoor.rl_cli import add_rl_arguments, add_scale_arguments
     from indoor.rl_cli import register as register_rl
 
     add_rl_arguments(plan)
+    add_scale_arguments(plan)
     plan.add_argument("--out", type=Path, help="write the path (.csv or .json; default: none)")
     plan.add_argument("--plot", type=Path,
                       help="write a picture of map, roadmap and path (.png; default: none)")
@@ -129,10 +130,12 @@ def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.query import check_endpoints, query
     from cargo_prm.roadmap import Roadmap
     from cargo_prm.roadmap_reuse import reuse_or_build
+    from indoor.rl_cli import check_scale_arguments
     from indoor.world import DEFAULT_GOAL, DEFAULT_START, IndoorWorld
 
     if args.map is not None and (args.start is None or args.goal is None):
         raise InputError("with --map, give --start X,Y and --goal X,Y (metres, map frame)")
+    check_scale_arguments(args)
     for target, suffixes in ((args.out, (".csv", ".json")), (args.plot, (".png",)),
                              (args.roadmap, (".npz",))):
         if target is not None and target.suffix.lower() not in suffixes:
@@ -158,6 +161,10 @@ def run_plan(args: argparse.Namespace) -> int:
         policy = load_policy(args.policy, robot=robot_for(world))
         planner = make_rl_planner(world, policy, rl_config_from(args, seed=args.seed or 0))
     check_endpoints(world.space, planner, start, goal)  # before minutes of building
+    if policy is not None:  # --workers / --ray-address: edges validated on Ray workers
+        from cargo_prm.sharding import sharded
+
+        planner, _ = sharded(planner, args.workers, args.ray_address)  # Ray stops at exit
     with outputs:
         def build() -> Roadmap:
             distance, k = connection_of(args)
@@ -167,8 +174,17 @@ def run_plan(args: argparse.Namespace) -> int:
             return Roadmap.build(world.space, planner, nodes, connection_distance=distance,
                                  k=k, seed=seed, meta=world.meta(), progress=progress)
 
-        roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, asked_settings(args),
-                                                  args.rebuild, build)
+        if policy is None:
+            roadmap, origin, t_build = reuse_or_build(args.roadmap, planner,
+                                                      asked_settings(args), args.rebuild, build)
+        else:  # PRM-RL: verdicts per candidate edge, lazy or eager (indoor.rl_cli)
+            from indoor.rl_cli import rl_query, rl_roadmap
+
+            distance, k = connection_of(args)
+            lazy, origin, t_build = rl_roadmap(args, world, planner, {
+                "nodes": args.nodes or DEFAULT_NODES, "connection_distance": distance, "k": k,
+                "seed": args.seed or 0, "asked": asked_settings(args)}, progress)
+            roadmap = lazy.validated_roadmap()
         info = roadmap.summary()
         rule = rule_text(info["connection_distance"], info["k"])
         kind = "PRM-RL, directed" if policy is not None else "PRM-SL"
@@ -177,7 +193,8 @@ def run_plan(args: argparse.Namespace) -> int:
         t2 = time.perf_counter()
         try:
             path = query(roadmap, planner, start, goal, smooth=args.smooth,
-                         objective=args.objective)
+                         objective=args.objective) if policy is None else \
+                rl_query(args, world, lazy, planner, start, goal)
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "

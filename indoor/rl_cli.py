@@ -173,3 +173,106 @@ def run_eval_prm(args: argparse.Namespace) -> int:
                       f"{t[f'shortening_{method}']:.1%}")
     _write_json(args.json, result)
     return 0
+
+
+# ----------------------------------------------------------------------------- plan: scale
+def add_scale_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--lazy``/``--eager``, ``--min-reliability``, ``--workers``, ``--ray-address`` of
+    ``plan --local-planner rl`` (the core's :mod:`cargo_prm.lazy` and
+    :mod:`cargo_prm.sharding`)."""
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lazy", action="store_true",
+                      help="rl: build the roadmap geometrically and roll out only the edges "
+                           "the query's best path needs, re-planning around rejected ones; "
+                           "verdicts are cached in the --roadmap file (default: --eager)")
+    mode.add_argument("--eager", action="store_true",
+                      help="rl: validate every candidate edge (default: on)")
+    parser.add_argument("--min-reliability", type=unit_fraction, metavar="P",
+                        help="rl: the fastest path whose success probability (product of the "
+                             "edges' success rates) is at least P (default: no floor)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, metavar="N",
+                       help="rl: validate edges on a local Ray with N workers (default: this "
+                            "process alone)")
+    where.add_argument("--ray-address", metavar="ADDR",
+                       help="rl: validate edges on the running Ray cluster at ADDR (HOST:PORT, "
+                            "ray://HOST:PORT or auto; default: none)")
+
+
+def check_scale_arguments(args: argparse.Namespace) -> None:
+    """The scale options go with ``--local-planner rl`` and ``--objective cost``."""
+    given = [name for name, on in (("--lazy", args.lazy), ("--eager", args.eager),
+                                   ("--min-reliability", args.min_reliability is not None),
+                                   ("--workers", args.workers is not None),
+                                   ("--ray-address", args.ray_address is not None)) if on]
+    if given and args.local_planner != "rl":
+        verb = "go" if len(given) > 1 else "goes"
+        raise InputError(f"{' and '.join(given)} {verb} with --local-planner rl")
+    if args.min_reliability is not None and args.objective != "cost":
+        raise InputError("--min-reliability asks for the fastest path above a floor: use it "
+                         "with --objective cost")
+
+
+def edge_estimate(world):
+    """Optimistic verdict of an unvalidated edge for the diff-drive agent: success rate 1 and
+    the time to the goal radius at the top speed plus three standard deviations of its speed
+    noise, at least one control step (no rollout is that fast in practice, so lazy and eager
+    queries agree)."""
+    from cargo_prm.lazy import EdgeEstimate
+    from indoor.prm_rl import ROLLOUT_TASK, robot_for
+
+    robot = robot_for(world)
+    return EdgeEstimate(speed=robot.v_max * (1.0 + 3.0 * robot.v_noise),
+                        goal_radius=ROLLOUT_TASK.goal_radius, min_cost=robot.dt)
+
+
+def rl_roadmap(args: argparse.Namespace, world, planner, settings: dict, progress):
+    """The PRM-RL roadmap of ``plan``: loaded from ``--roadmap`` with its cached verdicts or
+    built (geometrically with ``--lazy``, fully validated otherwise; a loaded roadmap with
+    unvalidated edges is completed unless ``--lazy``). ``settings`` holds ``nodes``,
+    ``connection_distance``, ``k``, ``seed`` and ``asked`` (the options given). Returns
+    ``(lazy roadmap, origin, build seconds)``."""
+    import time
+
+    from cargo_prm.lazy import LazyRoadmap, lazy_reuse_or_build
+
+    def build() -> LazyRoadmap:
+        lazy = LazyRoadmap.build(world.space, planner, settings["nodes"],
+                                 estimate=edge_estimate(world),
+                                 connection_distance=settings["connection_distance"],
+                                 k=settings["k"], seed=settings["seed"], meta=world.meta(),
+                                 progress=progress)
+        if not args.lazy:
+            lazy.validate_all(planner, progress)
+        return lazy
+
+    lazy, origin, t_build = lazy_reuse_or_build(args.roadmap, planner, settings["asked"],
+                                                args.rebuild, build)
+    if not args.lazy and not lazy.complete:
+        t0 = time.perf_counter()
+        done = lazy.validate_all(planner, progress)
+        t_build += time.perf_counter() - t0
+        origin += f", {done:,} edges validated now"
+        if args.roadmap is not None:
+            lazy.save(args.roadmap)
+    origin += f"; {lazy.n_validated:,} of {lazy.n_candidates:,} candidate edges validated"
+    return lazy, origin, t_build
+
+
+def rl_query(args: argparse.Namespace, world, lazy, planner, start, goal):
+    """Query the PRM-RL roadmap (validating the edges the path needs, if any are pending),
+    print what was validated and keep the new verdicts in ``--roadmap``."""
+    from cargo_prm.lazy import QueryStats, lazy_query
+
+    stats = QueryStats()
+    try:
+        return lazy_query(lazy, planner, start, goal, objective=args.objective,
+                          min_reliability=args.min_reliability, estimate=edge_estimate(world),
+                          smooth=args.smooth, stats=stats)
+    finally:
+        print(f"lazy      {stats.rounds} searches, {stats.validated_roadmap_edges} roadmap and "
+              f"{stats.validated_attach_edges} start/goal edges validated "
+              f"({stats.rejected} rejected); {lazy.n_validated:,} of {lazy.n_candidates:,} "
+              "candidate edges validated in all", flush=True)
+        if args.roadmap is not None and stats.validated_roadmap_edges:
+            lazy.save(args.roadmap)

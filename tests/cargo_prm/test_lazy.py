@@ -161,5 +161,7 @@ def test_time_estimate_never_exceeds_the_speed_bound():
     est = EdgeEstimate(speed=0.5, goal_radius=0.3)
     t = est.cost(planner, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[3.3, 0.0], [0.1, 0]]))
     assert t == pytest.approx([6.0, 0.0])
+    floor = EdgeEstimate(speed=0.5, goal_radius=0.3, min_cost=0.1)
+    assert floor.cost(planner, np.zeros((1, 2)), np.array([[0.1, 0.0]])) == pytest.approx([0.1])
     with pytest.raises(InputError):
         EdgeEstimate(speed=0.0)

@@ -196,3 +196,40 @@ def test_shown_paths_are_repo_relative_inside_the_repo_only(tmp_path):
 
     assert shown_path(REPO_ROOT / "scenes" / "indoor" / "env2.txt") == "scenes/indoor/env2.txt"
     assert shown_path(tmp_path / "m.txt") == str(tmp_path / "m.txt")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--local-planner", "sl", "--lazy"], "--lazy goes with --local-planner rl"),
+    (["--local-planner", "sl", "--workers", "2", "--min-reliability", "0.9"],
+     "--min-reliability and --workers go with --local-planner rl"),
+    (["--objective", "reliability", "--min-reliability", "0.9"], "use it with --objective cost"),
+    (["--min-reliability", "1.5"], "--min-reliability"),
+    (["--workers", "0"], "--workers"),
+    (["--workers", "2", "--ray-address", "auto"], "not allowed with argument"),
+    (["--lazy", "--eager"], "not allowed with argument"),
+    (["--ray-address", "nonsense"], "is not HOST:PORT"),
+    (["--ray-address", "127.0.0.1:1"], "no Ray cluster answers at 127.0.0.1:1"),
+])
+def test_bad_scale_options_are_one_line_exit_2(capsys, argv, message):
+    code, _, err = run(capsys, "indoor", "plan", "--local-planner", "rl", *argv)
+    assert code == 2 and message in one_line(err)
+
+
+def test_lazy_plan_validates_only_what_the_path_needs_and_caches_it(tmp_path, capsys):
+    from cargo_prm import Roadmap
+    from cargo_prm.lazy import LazyRoadmap
+
+    roadmap = tmp_path / "lazy.npz"
+    argv = ["indoor", "plan", "--local-planner", "rl", "--start", "3,3", "--goal", "9,4",
+            "--nodes", "120", "--connection-distance", "3", "--rollouts", "6", "--confidence",
+            "1", "--threshold", "0.8", "--roadmap", str(roadmap), "--lazy", "--quiet"]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0, out
+    first = LazyRoadmap.load(roadmap)
+    assert 0 < first.n_validated < 0.2 * first.n_candidates
+    assert Roadmap.load(roadmap).n_edges == int((first.validated & first.ok).sum())
+    code, out, _ = run(capsys, *argv)  # the cached verdicts answer the same query
+    assert code == 0 and "searches, 0 roadmap and" in out and "loaded from" in out
+    assert LazyRoadmap.load(roadmap).n_validated == first.n_validated
+    code, out, _ = run(capsys, *argv, "--min-reliability", "0.99")
+    assert code == 0 and "success probability 1.000" in out
