@@ -144,6 +144,8 @@ class PolicyRollout:
         wins = np.zeros(m, dtype=np.int64)
         cost = np.full(m, np.inf)
         reach = self.space.distance(a, b) <= self.max_distance
+        if self.min_successes() > self.n_rollouts:  # the rule passes no edge: roll nothing
+            reach[:] = False  # (else the first failure in a batch would stop all its edges)
         edges = np.flatnonzero(reach)
         per_chunk = max(1, self.max_batch // self.n_rollouts)
         for lo in range(0, edges.size, per_chunk):

@@ -3,7 +3,9 @@
 
     python tools/bench_prm_rl.py [--map scenes/indoor/env2.txt] [--edges 100] [--rollouts 30]
                                  [--seed 0] [--batched-edges 1000] [--office-nodes 1000]
-                                 [--skip-build]
+                                 [--skip-build] [--sections loop,ray,lazy]
+                                 [--ray-workers 2] [--ray-edges 400]
+                                 [--lazy-nodes 350] [--lazy-queries 10]
 
 Both validate the same candidate edges (pairs of free nodes within 3 m, both directions) with
 the same N rollouts, the same shipped policy and the same acceptance rule (one-sided 95 %
@@ -19,6 +21,18 @@ Each rollout uses the same per-edge noise key in both, so the verdicts must agre
 script checks it). Printed: edges/s and rollout steps/s of each, and their ratio. Then, unless
 ``--skip-build``, the PRM-RL roadmap build time on the office map (eval-prm's settings).
 One torch thread.
+
+Section ``ray``: the same validator on ``--ray-edges`` edges in this process (one core) and
+sharded over a local Ray of ``--ray-workers`` workers (:mod:`cargo_prm.sharding`; Ray's start
+and the workers' first call timed apart); prints the speed-up, rollout steps per second per
+core, checks the verdicts are identical, and extrapolates what a 1,000,000-edge roadmap of such
+edges costs on N cores at the measured per-core rate and parallel efficiency.
+
+Section ``lazy``: eager (every candidate validated, then the queries) against lazy validation
+(:mod:`cargo_prm.lazy`: geometric roadmap, each query validates only its path's edges) on
+``--lazy-queries`` random queries over the same ``--lazy-nodes``-node, 3 m roadmap of the map;
+checks both answer every query with the same reliability and time, prints edges validated,
+seconds and the speed-up.
 """
 
 from __future__ import annotations
@@ -114,6 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--policy", type=Path)
     parser.add_argument("--office-nodes", type=int, default=1000)
     parser.add_argument("--skip-build", action="store_true")
+    parser.add_argument("--sections", default="loop,ray,lazy",
+                        help="comma-separated sections to run: loop (batched vs per-edge loop, "
+                             "office build), ray, lazy (default: all)")
+    parser.add_argument("--ray-workers", type=int, default=2)
+    parser.add_argument("--ray-edges", type=int, default=400)
+    parser.add_argument("--lazy-nodes", type=int, default=350)
+    parser.add_argument("--lazy-queries", type=int, default=10)
     parser.add_argument("--batched-edges", type=int, default=1000,
                         help="also time the batched validator alone on this many edges (its "
                              "large-batch throughput, compared per rollout step)")
@@ -122,6 +143,16 @@ def main(argv: list[str] | None = None) -> int:
     world = IndoorWorld.load(args.map)
     policy = load_policy(args.policy)
     config = RLPlannerConfig(n_rollouts=args.rollouts, seed=args.seed)
+    sections = set(args.sections.split(","))
+    code = bench_loop(args, world, policy, config) if "loop" in sections else 0
+    if "ray" in sections and args.ray_workers > 0:
+        code = bench_ray(args, world, policy, config) or code
+    if "lazy" in sections and args.lazy_queries > 0:
+        code = bench_lazy(args, world, policy, config) or code
+    return code
+
+
+def bench_loop(args, world, policy, config) -> int:
     a, b = candidate_edges(world, args.edges, args.seed)
     print(f"map {args.map}, {len(a)} candidate edges, N = {args.rollouts}, policy "
           f"{policy.name} ({policy.meta.get('algorithm')})")
@@ -169,6 +200,121 @@ def main(argv: list[str] | None = None) -> int:
         print(f"office PRM-RL roadmap: {rm.n_nodes} nodes, {rm.n_edges} of "
               f"{rm.stats['candidates']} directed candidate edges kept, build {secs:.1f} s "
               f"({rl.rollout_steps / secs:.0f} rollout steps/s)")
+    return 0
+
+
+def bench_ray(args, world, policy, config) -> int:
+    """One process against a local Ray of ``--ray-workers`` on the same edges."""
+    from cargo_prm.sharding import RayExecutor, ShardedPlanner
+
+    a, b = candidate_edges(world, args.ray_edges, args.seed + 2)
+    workers = args.ray_workers
+    single = make_rl_planner(world, policy, config)
+    t0 = time.perf_counter()
+    one = single.connect(a, b)
+    t_one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    executor = RayExecutor(workers=workers)
+    t_start = time.perf_counter() - t0
+    try:
+        wrapped = ShardedPlanner(make_rl_planner(world, policy, config), executor)
+        t0 = time.perf_counter()
+        wrapped.connect(a[:2 * workers], b[:2 * workers])  # workers start, import torch
+        t_warm = time.perf_counter() - t0
+        wrapped.rollout_steps = 0
+        t0 = time.perf_counter()
+        many = wrapped.connect(a, b)
+        t_many = time.perf_counter() - t0
+    finally:
+        executor.close()
+    same = (np.array_equal(one.ok, many.ok) and np.array_equal(one.cost, many.cost)
+            and np.array_equal(one.success_rate, many.success_rate))
+    per_core_one = single.rollout_steps / t_one
+    per_core_many = wrapped.rollout_steps / t_many / workers
+    speedup = t_one / t_many
+    print(f"== ray: {len(a)} edges (up to 3 m, both directions), N = {config.n_rollouts}")
+    print(f"{'validator':<28} {'seconds':>8} {'edges/s':>9} {'steps/s/core':>13}")
+    print(f"{'1 process':<28} {t_one:>8.2f} {len(a) / t_one:>9.1f} {per_core_one:>13.0f}")
+    print(f"{f'Ray, {workers} workers':<28} {t_many:>8.2f} {len(a) / t_many:>9.1f} "
+          f"{per_core_many:>13.0f}")
+    print(f"speed-up of {workers} Ray workers over 1 process: {speedup:.2f}x (parallel "
+          f"efficiency {speedup / workers:.0%}); Ray start {t_start:.1f} s, first call "
+          f"{t_warm:.1f} s (not counted); same verdicts: {same}")
+    per_core_edges = len(a) / t_one
+    core_hours = 1e6 / per_core_edges / 3600
+    eff = min(1.0, speedup / workers)
+    cost = ", ".join(f"{n} cores {core_hours / (n * eff):.1f} h" for n in (2, 16, 64, 256))
+    print(f"1,000,000 such edges: {core_hours:.0f} core-hours at {per_core_edges:.1f} edges/s "
+          f"per core; at {eff:.0%} efficiency: {cost}")
+    if not same:
+        print("verdicts differ between 1 process and Ray", file=sys.stderr)
+        return 1
+    return 0
+
+
+def bench_lazy(args, world, policy, config) -> int:
+    """Eager validation then queries, against lazy validation on the same queries."""
+    from cargo_prm.errors import NoPathError
+    from cargo_prm.lazy import LazyRoadmap, QueryStats, lazy_query
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from indoor.rl_cli import edge_estimate
+
+    estimate = edge_estimate(world)
+    rng = np.random.default_rng([args.seed, 11])
+    starts = sample_free(world.space, world.planner, args.lazy_queries, rng)
+    goals = sample_free(world.space, world.planner, args.lazy_queries, rng)
+    eager_planner = make_rl_planner(world, policy, config)
+    t0 = time.perf_counter()
+    eager = Roadmap.build(world.space, eager_planner, args.lazy_nodes, connection_distance=3.0,
+                          seed=args.seed)
+    t_eager_build = time.perf_counter() - t0
+    lazy_planner = make_rl_planner(world, policy, config)
+    t0 = time.perf_counter()
+    lazy = LazyRoadmap.build(world.space, lazy_planner, args.lazy_nodes, estimate=estimate,
+                             connection_distance=3.0, seed=args.seed)
+    t_lazy_build = time.perf_counter() - t0
+    t_eager_q = t_lazy_q = 0.0
+    first = None
+    agree, found = True, 0
+    for s, g in zip(starts, goals, strict=True):
+        for objective in ("reliability", "cost"):
+            t0 = time.perf_counter()
+            try:
+                want = query(eager, eager_planner, s, g, objective=objective)
+            except NoPathError:
+                want = None
+            t_eager_q += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            try:
+                got = lazy_query(lazy, lazy_planner, s, g, objective=objective,
+                                 estimate=estimate, stats=QueryStats())
+            except NoPathError:
+                got = None
+            t_lazy_q += time.perf_counter() - t0
+            first = t_lazy_build + t_lazy_q if first is None else first
+            if (want is None) != (got is None):
+                agree = False
+            elif want is not None:
+                found += 1
+                agree &= bool(np.isclose(want.success_probability, got.success_probability)
+                              and np.isclose(want.cost, got.cost))
+    eager_s, lazy_s = t_eager_build + t_eager_q, t_lazy_build + t_lazy_q
+    print(f"== lazy: {args.lazy_nodes} nodes, 3 m, {args.lazy_queries} random queries x 2 "
+          f"objectives ({found} with a path), N = {config.n_rollouts}")
+    print(f"eager: {eager.stats['candidates']:,} edges validated, build {t_eager_build:.1f} s "
+          f"+ queries {t_eager_q:.1f} s = {eager_s:.1f} s "
+          f"({eager_planner.rollout_steps:,} rollout steps)")
+    print(f"lazy:  {lazy.n_validated:,} of {lazy.n_candidates:,} candidate edges validated "
+          f"({lazy.n_validated / max(lazy.n_candidates, 1):.1%}), build {t_lazy_build:.2f} s + "
+          f"queries {t_lazy_q:.1f} s = {lazy_s:.1f} s ({lazy_planner.rollout_steps:,} rollout "
+          f"steps); first answer after {first:.1f} s")
+    print(f"speed-up of lazy over eager: {eager_s / lazy_s:.1f}x in time, "
+          f"{eager_planner.rollout_steps / max(lazy_planner.rollout_steps, 1):.1f}x in rollout "
+          f"steps; same reliability and time on every query: {agree}")
+    if not agree:
+        print("lazy and eager answers differ", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -73,3 +73,19 @@ def test_prm_rl_roadmap_is_directed_and_answers_queries():
     path = query(roadmap, planner, np.array([1.0, 1.0]), np.array([9.0, 9.0]))
     assert planner.checker.segments_free(path.waypoints[:-1], path.waypoints[1:]).all()
     assert path.success_probability >= 0.8 ** (path.n_waypoints - 1)
+
+
+def test_a_rule_that_passes_nothing_rolls_nothing_and_is_batch_independent():
+    """N = 6 at a 95 % bound of 0.85: even 6 of 6 (lower bound 0.61) fails, so every edge is
+    refused unrolled, with success rate 0 whatever its batch (not cut by another edge's
+    failure)."""
+    space = Space(np.zeros(2), np.array([10.0, 10.0]))
+    planner = PolicyRollout(space, DiscWorld([[5.0, 5.0]], [1.5]), lambda b: PointSim(b),
+                            Proportional(), n_rollouts=6, threshold=0.85, max_distance=3.0,
+                            seed=1, confidence=0.95)
+    a = np.array([[1.0, 1.0], [3.0, 5.0]])
+    b = np.array([[3.0, 2.0], [1.0, 5.0]])
+    assert planner.min_successes() == 7
+    res = planner.connect(a, b)
+    assert not res.ok.any() and np.all(res.success_rate == 0.0) and planner.rollout_steps == 0
+    assert np.array_equal(planner.connect(a[1:], b[1:]).success_rate, res.success_rate[1:])
