@@ -26,6 +26,7 @@ import copy
 import math
 import socket
 import sys
+import time
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -35,19 +36,20 @@ from cargo_prm.errors import InputError
 from cargo_prm.local_planner import EdgeBatch, LocalPlanner
 
 Shard = tuple[np.ndarray, np.ndarray]
-Verdict = tuple[np.ndarray, np.ndarray, np.ndarray, int]
+Verdict = tuple[np.ndarray, np.ndarray, np.ndarray, int, float]
 
 
 def judge_shard(planner: LocalPlanner, a: np.ndarray, b: np.ndarray) -> Verdict:
-    """One shard's verdicts: ``(ok, cost, success_rate, rollout steps simulated)``. Torch, when
-    the planner uses it, runs on one thread (a worker owns one core)."""
+    """One shard's verdicts: ``(ok, cost, success_rate, rollout steps simulated, CPU seconds
+    spent)``. Torch, when the planner uses it, runs on one thread (a worker owns one core)."""
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
+    cpu0 = time.process_time()
     before = int(getattr(planner, "rollout_steps", 0))
     batch = planner.connect(a, b)
     steps = int(getattr(planner, "rollout_steps", 0)) - before
     return (np.asarray(batch.ok, dtype=bool), np.asarray(batch.cost, dtype=float),
-            np.asarray(batch.success_rate, dtype=float), steps)
+            np.asarray(batch.success_rate, dtype=float), steps, time.process_time() - cpu0)
 
 
 class Executor(Protocol):
@@ -105,7 +107,8 @@ class ShardedPlanner:
         base = int(getattr(planner, "batch_edges", 4096))
         self.largest_shard = int(largest_shard or base)
         self.progress = progress
-        self.rollout_steps = 0
+        self.rollout_steps = 0  # robot-steps simulated by the workers
+        self.worker_cpu_s = 0.0  # CPU seconds the workers spent judging
         for name in ("max_distance", "n_rollouts"):  # what lazy building and reports read
             if hasattr(planner, name):
                 setattr(self, name, getattr(planner, name))
@@ -127,6 +130,7 @@ class ShardedPlanner:
         if not results:
             return EdgeBatch(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0))
         self.rollout_steps += sum(r[3] for r in results)
+        self.worker_cpu_s += sum(r[4] for r in results)
         if self.progress is not None:
             self.progress(m, m)
         return EdgeBatch(ok=np.concatenate([r[0] for r in results]),

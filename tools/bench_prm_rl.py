@@ -38,6 +38,7 @@ seconds and the speed-up.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -133,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
                              "office build), ray, lazy (default: all)")
     parser.add_argument("--ray-workers", type=int, default=2)
     parser.add_argument("--ray-edges", type=int, default=400)
+    parser.add_argument("--ray-repeats", type=int, default=3,
+                        help="time each of 1 process and Ray this many times, alternating, "
+                             "and keep the fastest (a shared machine's load varies)")
     parser.add_argument("--lazy-nodes", type=int, default=350)
     parser.add_argument("--lazy-queries", type=int, default=10)
     parser.add_argument("--batched-edges", type=int, default=1000,
@@ -211,41 +215,55 @@ def bench_ray(args, world, policy, config) -> int:
     workers = args.ray_workers
     single = make_rl_planner(world, policy, config)
     t0 = time.perf_counter()
-    one = single.connect(a, b)
-    t_one = time.perf_counter() - t0
-    t0 = time.perf_counter()
     executor = RayExecutor(workers=workers)
     t_start = time.perf_counter() - t0
+    t_one = t_many = np.inf
     try:
         wrapped = ShardedPlanner(make_rl_planner(world, policy, config), executor)
         t0 = time.perf_counter()
         wrapped.connect(a[:2 * workers], b[:2 * workers])  # workers start, import torch
         t_warm = time.perf_counter() - t0
-        wrapped.rollout_steps = 0
-        t0 = time.perf_counter()
-        many = wrapped.connect(a, b)
-        t_many = time.perf_counter() - t0
+        for _ in range(max(1, args.ray_repeats)):  # alternate: both see the same load
+            single.rollout_steps = wrapped.rollout_steps = 0
+            wrapped.worker_cpu_s = 0.0
+            t0, c0 = time.perf_counter(), time.process_time()
+            one = single.connect(a, b)
+            if time.perf_counter() - t0 < t_one:
+                t_one, cpu_one = time.perf_counter() - t0, time.process_time() - c0
+            t0 = time.perf_counter()
+            many = wrapped.connect(a, b)
+            if time.perf_counter() - t0 < t_many:
+                t_many, cpu_many = time.perf_counter() - t0, wrapped.worker_cpu_s
     finally:
         executor.close()
     same = (np.array_equal(one.ok, many.ok) and np.array_equal(one.cost, many.cost)
             and np.array_equal(one.success_rate, many.success_rate))
     per_core_one = single.rollout_steps / t_one
     per_core_many = wrapped.rollout_steps / t_many / workers
+    per_cpu_s = single.rollout_steps / cpu_one  # steps per CPU-second: a core's own rate
     speedup = t_one / t_many
-    print(f"== ray: {len(a)} edges (up to 3 m, both directions), N = {config.n_rollouts}")
-    print(f"{'validator':<28} {'seconds':>8} {'edges/s':>9} {'steps/s/core':>13}")
-    print(f"{'1 process':<28} {t_one:>8.2f} {len(a) / t_one:>9.1f} {per_core_one:>13.0f}")
-    print(f"{f'Ray, {workers} workers':<28} {t_many:>8.2f} {len(a) / t_many:>9.1f} "
-          f"{per_core_many:>13.0f}")
+    print(f"== ray: {len(a)} edges (up to 3 m, both directions), N = {config.n_rollouts}, "
+          f"fastest of {max(1, args.ray_repeats)}; 1-minute load average after: "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"{'validator':<28} {'seconds':>8} {'CPU s':>7} {'edges/s':>9} {'steps/s/core':>13}")
+    print(f"{'1 process':<28} {t_one:>8.2f} {cpu_one:>7.2f} {len(a) / t_one:>9.1f} "
+          f"{per_core_one:>13.0f}")
+    print(f"{f'Ray, {workers} workers':<28} {t_many:>8.2f} {cpu_many:>7.2f} "
+          f"{len(a) / t_many:>9.1f} {per_core_many:>13.0f}")
+    print(f"rollout steps per CPU-second (one core's rate, whatever the load): "
+          f"{per_cpu_s:.0f}; the workers ran {cpu_many / t_many:.2f} cores on average")
     print(f"speed-up of {workers} Ray workers over 1 process: {speedup:.2f}x (parallel "
           f"efficiency {speedup / workers:.0%}); Ray start {t_start:.1f} s, first call "
           f"{t_warm:.1f} s (not counted); same verdicts: {same}")
-    per_core_edges = len(a) / t_one
+    per_core_edges = len(a) / cpu_one  # edges per CPU-second of one core
     core_hours = 1e6 / per_core_edges / 3600
-    eff = min(1.0, speedup / workers)
-    cost = ", ".join(f"{n} cores {core_hours / (n * eff):.1f} h" for n in (2, 16, 64, 256))
-    print(f"1,000,000 such edges: {core_hours:.0f} core-hours at {per_core_edges:.1f} edges/s "
-          f"per core; at {eff:.0%} efficiency: {cost}")
+    # what sharding costs in CPU (Ray's transfers, smaller batches), whatever the load: the
+    # efficiency on cores that are free, shards of equal work assumed
+    eff = min(1.0, cpu_one / cpu_many)
+    cost = ", ".join(f"{n} cores {60 * core_hours / (n * eff):.1f} min" for n in (2, 16, 64, 256))
+    print(f"CPU efficiency of sharding (1-process CPU s / workers' CPU s): {eff:.0%}")
+    print(f"1,000,000 such edges: {core_hours:.1f} core-hours at {per_core_edges:.1f} edges "
+          f"per CPU-second; on free cores at {eff:.0%} efficiency: {cost} (+ Ray's start)")
     if not same:
         print("verdicts differ between 1 process and Ray", file=sys.stderr)
         return 1
