@@ -2,6 +2,8 @@
 seed): edges, costs and success rates bit for bit. Slow: starting Ray and its workers takes
 about 10-20 s on the 2-core machine."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -30,3 +32,19 @@ def test_two_ray_workers_build_the_single_process_roadmap():
         assert np.array_equal(getattr(shard, key), getattr(single, key))
     # the same rollouts ran, all on the workers (the local planner simulated only the first)
     assert wrapped.rollout_steps == planner.rollout_steps > 0
+
+
+@pytest.mark.slow
+def test_plan_with_two_ray_workers_answers_as_one_process(tmp_path, capsys):
+    from tests.cli_helpers import run
+
+    argv = ["indoor", "plan", "--local-planner", "rl", "--start", "3,3", "--goal", "9,4",
+            "--nodes", "120", "--connection-distance", "3", "--rollouts", "6", "--confidence",
+            "1", "--threshold", "0.8", "--lazy", "--quiet"]
+    answers = []
+    for extra in ([], ["--workers", "2"]):
+        out_json = tmp_path / f"path{len(extra)}.json"
+        code, out, _ = run(capsys, *argv, *extra, "--out", str(out_json))
+        assert code == 0, out
+        answers.append(json.loads(out_json.read_text())["waypoints"])
+    assert answers[0] == answers[1]
