@@ -332,7 +332,7 @@ class QueryStats:
 def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray,
                *, objective: str = "cost", min_reliability: float | None = None,
                estimate: EdgeEstimate | None = None, smooth: bool = False,
-               stats: QueryStats | None = None) -> Path:
+               stats: QueryStats | None = None, paths_per_round: int = 1) -> Path:
     """Plan from ``start`` to ``goal``, validating only the edges the best path needs.
 
     Args:
@@ -347,6 +347,11 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         estimate: optimistic verdict of unvalidated start/goal edges (default: length).
         smooth: shortcut-smooth the validated path with ``planner``.
         stats: filled with what the query did.
+        paths_per_round: 1 validates only the best path's unjudged edges per round (Lazy
+            PRM). k > 1 also validates, in the same batch, the unjudged edges of up to k - 1
+            best paths that avoid the unjudged edges found so far in the round (speculation:
+            fewer, larger batches for a batched simulator, more edges validated). The answer
+            is the same: the loop still ends only when the best path is fully validated.
 
     Raises:
         InputError: bad objective or floor, start or goal outside the space or in collision.
@@ -409,6 +414,13 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
     sorted_keys = (g_src * size + g_dst)[key_order]
     n_road = len(e_src)
 
+    def unjudged(route: np.ndarray) -> np.ndarray:
+        """The route's edges (graph indices) that have no verdict yet."""
+        on_road = route < n_road
+        judged = np.where(on_road, lazy.validated[route % max(m, 1)],
+                          att_validated[np.maximum(route - n_road, 0) % max(n_att, 1)])
+        return route[~judged]
+
     while True:
         stats.rounds += 1
         road = np.arange(n_road) % max(m, 1)
@@ -429,13 +441,21 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
                 f"{lazy.n_validated} of {m} candidate edges validated, "
                 f"{int(np.count_nonzero(lazy.validated & ~lazy.ok))} rejected); add nodes or "
                 "raise the connection distance")
-        pos = key_order[np.searchsorted(sorted_keys, g_src[route] * size + g_dst[route])]
-        road_pos = pos[pos < n_road] % max(m, 1)
-        att_pos = pos[pos >= n_road] - n_road
-        todo_road = np.unique(road_pos[~lazy.validated[road_pos]])
-        todo_att = att_pos[~att_validated[att_pos]]
-        if todo_road.size == 0 and todo_att.size == 0:
+        todo = unjudged(route)
+        if todo.size == 0:
             break
+        if paths_per_round > 1:  # speculative: best routes around this one's unjudged edges
+            avoid = alive.copy()
+            for _ in range(paths_per_round - 1):
+                avoid[todo] = False
+                other = _best_route(size, g_src, g_dst, cost, rate, avoid, s_node, g_node,
+                                    objective, budget)
+                if other is None:
+                    break
+                todo = np.union1d(todo, unjudged(other))
+        road_pos, att_pos = todo[todo < n_road] % max(m, 1), todo[todo >= n_road] - n_road
+        todo_road = np.unique(road_pos)
+        todo_att = np.unique(att_pos)
         # one planner batch for every unjudged edge of the path (an undirected candidate in
         # its stored direction: its planner is symmetric)
         pa = np.concatenate([base.nodes[base.edges[todo_road, 0]], a_pts[todo_att]])

@@ -5,7 +5,7 @@
                                  [--seed 0] [--batched-edges 1000] [--office-nodes 1000]
                                  [--skip-build] [--sections loop,ray,lazy]
                                  [--ray-workers 2] [--ray-edges 400]
-                                 [--lazy-nodes 350] [--lazy-queries 10]
+                                 [--lazy-nodes 350] [--lazy-queries 10] [--lazy-paths 1,3]
 
 Both validate the same candidate edges (pairs of free nodes within 3 m, both directions) with
 the same N rollouts, the same shipped policy and the same acceptance rule (one-sided 95 %
@@ -139,6 +139,9 @@ def main(argv: list[str] | None = None) -> int:
                              "and keep the fastest (a shared machine's load varies)")
     parser.add_argument("--lazy-nodes", type=int, default=350)
     parser.add_argument("--lazy-queries", type=int, default=10)
+    parser.add_argument("--lazy-paths", default="1,3",
+                        help="comma-separated paths validated per lazy round to compare "
+                             "(default 1,3)")
     parser.add_argument("--batched-edges", type=int, default=1000,
                         help="also time the batched validator alone on this many edges (its "
                              "large-batch throughput, compared per rollout step)")
@@ -271,7 +274,8 @@ def bench_ray(args, world, policy, config) -> int:
 
 
 def bench_lazy(args, world, policy, config) -> int:
-    """Eager validation then queries, against lazy validation on the same queries."""
+    """Eager validation then queries, against lazy validation on the same queries (for each
+    ``--lazy-paths`` K: paths whose unjudged edges are validated per round)."""
     from cargo_prm.errors import NoPathError
     from cargo_prm.lazy import LazyRoadmap, QueryStats, lazy_query
     from cargo_prm.query import query
@@ -282,59 +286,64 @@ def bench_lazy(args, world, policy, config) -> int:
     rng = np.random.default_rng([args.seed, 11])
     starts = sample_free(world.space, world.planner, args.lazy_queries, rng)
     goals = sample_free(world.space, world.planner, args.lazy_queries, rng)
+    asked = [(s, g, o) for s, g in zip(starts, goals, strict=True)
+             for o in ("reliability", "cost")]
     eager_planner = make_rl_planner(world, policy, config)
     t0 = time.perf_counter()
     eager = Roadmap.build(world.space, eager_planner, args.lazy_nodes, connection_distance=3.0,
                           seed=args.seed)
     t_eager_build = time.perf_counter() - t0
-    lazy_planner = make_rl_planner(world, policy, config)
     t0 = time.perf_counter()
-    lazy = LazyRoadmap.build(world.space, lazy_planner, args.lazy_nodes, estimate=estimate,
-                             connection_distance=3.0, seed=args.seed)
-    t_lazy_build = time.perf_counter() - t0
-    t_eager_q = t_lazy_q = 0.0
-    first = None
-    agree, found = True, 0
-    for s, g in zip(starts, goals, strict=True):
-        for objective in ("reliability", "cost"):
-            t0 = time.perf_counter()
-            try:
-                want = query(eager, eager_planner, s, g, objective=objective)
-            except NoPathError:
-                want = None
-            t_eager_q += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            try:
-                got = lazy_query(lazy, lazy_planner, s, g, objective=objective,
-                                 estimate=estimate, stats=QueryStats())
-            except NoPathError:
-                got = None
-            t_lazy_q += time.perf_counter() - t0
-            first = t_lazy_build + t_lazy_q if first is None else first
-            if (want is None) != (got is None):
-                agree = False
-            elif want is not None:
-                found += 1
-                agree &= bool(np.isclose(want.success_probability, got.success_probability)
-                              and np.isclose(want.cost, got.cost))
-    eager_s, lazy_s = t_eager_build + t_eager_q, t_lazy_build + t_lazy_q
+    want = []
+    for s, g, o in asked:
+        try:
+            want.append(query(eager, eager_planner, s, g, objective=o))
+        except NoPathError:
+            want.append(None)
+    t_eager_q = time.perf_counter() - t0
+    eager_s = t_eager_build + t_eager_q
+    found = sum(w is not None for w in want)
     print(f"== lazy: {args.lazy_nodes} nodes, 3 m, {args.lazy_queries} random queries x 2 "
-          f"objectives ({found} with a path), N = {config.n_rollouts}")
+          f"objectives ({found} of {len(asked)} with a path), N = {config.n_rollouts}")
     print(f"eager: {eager.stats['candidates']:,} edges validated, build {t_eager_build:.1f} s "
           f"+ queries {t_eager_q:.1f} s = {eager_s:.1f} s "
           f"({eager_planner.rollout_steps:,} rollout steps)")
-    print(f"lazy:  {lazy.n_validated:,} of {lazy.n_candidates:,} candidate edges validated "
-          f"({lazy.n_validated / max(lazy.n_candidates, 1):.1%}), build {t_lazy_build:.2f} s + "
-          f"queries {t_lazy_q:.1f} s = {lazy_s:.1f} s ({lazy_planner.rollout_steps:,} rollout "
-          f"steps); first answer after {first:.1f} s")
-    print(f"speed-up of lazy over eager: {eager_s / lazy_s:.1f}x in time, "
-          f"{eager_planner.rollout_steps / max(lazy_planner.rollout_steps, 1):.1f}x in rollout "
-          f"steps; same reliability and time on every query: {agree}")
-    if not agree:
-        print("lazy and eager answers differ", file=sys.stderr)
-        return 1
-    return 0
-
+    code = 0
+    for k in (int(x) for x in args.lazy_paths.split(",")):
+        lazy_planner = make_rl_planner(world, policy, config)
+        t0 = time.perf_counter()
+        lazy = LazyRoadmap.build(world.space, lazy_planner, args.lazy_nodes, estimate=estimate,
+                                 connection_distance=3.0, seed=args.seed)
+        t_lazy_build = time.perf_counter() - t0
+        stats = QueryStats()
+        first, agree = None, True
+        t0 = time.perf_counter()
+        for (s, g, o), w in zip(asked, want, strict=True):
+            try:
+                got = lazy_query(lazy, lazy_planner, s, g, objective=o, estimate=estimate,
+                                 stats=stats, paths_per_round=k)
+            except NoPathError:
+                got = None
+            first = time.perf_counter() - t0 if first is None else first
+            if (w is None) != (got is None):
+                agree = False
+            elif w is not None:
+                agree &= bool(np.isclose(w.success_probability, got.success_probability)
+                              and np.isclose(w.cost, got.cost))
+        t_lazy_q = time.perf_counter() - t0
+        lazy_s = t_lazy_build + t_lazy_q
+        print(f"lazy, {k} path(s) per round: {lazy.n_validated:,} of {lazy.n_candidates:,} "
+              f"candidate edges validated ({lazy.n_validated / max(lazy.n_candidates, 1):.1%}), "
+              f"{stats.rounds} rounds, build {t_lazy_build:.2f} s + queries {t_lazy_q:.1f} s "
+              f"= {lazy_s:.1f} s ({lazy_planner.rollout_steps:,} rollout steps); first answer "
+              f"after {t_lazy_build + first:.1f} s")
+        print(f"  speed-up over eager: {eager_s / lazy_s:.1f}x in time, "
+              f"{eager_planner.rollout_steps / max(lazy_planner.rollout_steps, 1):.1f}x in "
+              f"rollout steps; same reliability and time on every query: {agree}")
+        if not agree:
+            print("lazy and eager answers differ", file=sys.stderr)
+            code = 1
+    return code
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -47,17 +47,22 @@ def _same_path_value(a, b):
     assert a.cost == pytest.approx(b.cost, rel=1e-9)
 
 
-def test_lazy_answers_as_eager_on_a_stochastic_planner(flaky):
+@pytest.mark.parametrize("paths_per_round", [1, 3])
+def test_lazy_answers_as_eager_on_a_stochastic_planner(flaky, paths_per_round):
     space, planner = flaky
     eager = Roadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
     lazy = LazyRoadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
     assert np.array_equal(lazy.base.nodes, eager.nodes)
-    planner.edges_judged = 0
-    for start, goal in QUERIES:
-        for objective in ("cost", "reliability"):
-            _same_path_value(query(eager, planner, start, goal, objective=objective),
-                             lazy_query(lazy, planner, start, goal, objective=objective))
+    asked = [(s, g, o) for s, g in QUERIES for o in ("cost", "reliability")]
+    want = [query(eager, planner, s, g, objective=o) for s, g, o in asked]
+    planner.calls = 0
+    stats = QueryStats()
+    for (start, goal, objective), path in zip(asked, want, strict=True):
+        _same_path_value(path, lazy_query(lazy, planner, start, goal, objective=objective,
+                                          stats=stats, paths_per_round=paths_per_round))
     assert lazy.n_validated < 0.5 * lazy.n_candidates
+    # one planner batch per round, but the last of each query (its path is fully judged)
+    assert planner.calls == stats.rounds - len(asked)
 
 
 def test_reliability_floor_gives_the_fastest_path_above_it(flaky):
