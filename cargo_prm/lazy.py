@@ -9,6 +9,10 @@ validates an edge only when a query's best path uses it:
 2. validate that path's not-yet-validated edges with the expensive planner, in one batch;
 3. drop the rejected ones and re-plan; stop when a path is fully validated or none is left.
 
+A round may also validate, speculatively in the same batch, the unjudged edges of the next
+best paths around the first one's (``paths_per_round``): a batched simulator pays for a round
+about as much for a few edges as for dozens, so fewer, larger rounds are faster.
+
 Estimates. An unvalidated edge counts with its :class:`EdgeEstimate`: success rate 1 (never
 below the true rate) and a cost no higher than the planner's (for PRM-RL: the distance to the
 goal radius at a top speed, seconds; for straight lines: the length). With estimates that never
@@ -332,7 +336,7 @@ class QueryStats:
 def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray,
                *, objective: str = "cost", min_reliability: float | None = None,
                estimate: EdgeEstimate | None = None, smooth: bool = False,
-               stats: QueryStats | None = None, paths_per_round: int = 1) -> Path:
+               stats: QueryStats | None = None, paths_per_round: int = 3) -> Path:
     """Plan from ``start`` to ``goal``, validating only the edges the best path needs.
 
     Args:
@@ -350,8 +354,10 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         paths_per_round: 1 validates only the best path's unjudged edges per round (Lazy
             PRM). k > 1 also validates, in the same batch, the unjudged edges of up to k - 1
             best paths that avoid the unjudged edges found so far in the round (speculation:
-            fewer, larger batches for a batched simulator, more edges validated). The answer
-            is the same: the loop still ends only when the best path is fully validated.
+            fewer, larger batches for a batched simulator, perhaps more edges validated). The
+            answer is the same: the loop still ends only when the best path is fully
+            validated. Default 3: on env2's PRM-RL roadmap it needed 2.6x fewer rounds and
+            half the time of k = 1 for 0.3% more edges (tools/bench_prm_rl.py, lazy section).
 
     Raises:
         InputError: bad objective or floor, start or goal outside the space or in collision.
@@ -410,8 +416,6 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
     g_src = np.concatenate([e_src, a_src])
     g_dst = np.concatenate([e_dst, a_dst])
     size = n + 2
-    key_order = np.argsort(g_src * size + g_dst, kind="stable")
-    sorted_keys = (g_src * size + g_dst)[key_order]
     n_road = len(e_src)
 
     def unjudged(route: np.ndarray) -> np.ndarray:
@@ -471,7 +475,7 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         stats.validated_attach_edges += int(todo_att.size)
         stats.rejected += int(np.count_nonzero(~batch.ok))
 
-    pos = key_order[np.searchsorted(sorted_keys, g_src[route] * size + g_dst[route])]
+    pos = route  # graph edge indices: roadmap candidates first, then start/goal edges
     nodes_seq = np.concatenate([[g_src[route[0]]], g_dst[route]])
     pts = np.concatenate([base.nodes, start[None], goal[None]])[nodes_seq]
     leg_cost = np.where(pos < n_road, lazy.cost[pos % max(m, 1)],
