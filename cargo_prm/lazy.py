@@ -353,10 +353,10 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         stats: filled with what the query did.
         paths_per_round: 1 validates only the best path's unjudged edges per round (Lazy
             PRM). k > 1 also validates, in the same batch, the unjudged edges of up to k - 1
-            best paths that avoid the unjudged edges found so far in the round (speculation:
-            fewer, larger batches for a batched simulator, perhaps more edges validated). The
-            answer is the same: the loop still ends only when the best path is fully
-            validated. Default 3: on env2's PRM-RL roadmap it needed 2.6x fewer rounds and
+            best paths that avoid the unjudged roadmap edges found so far in the round
+            (speculation: fewer, larger batches for a batched simulator, perhaps more edges
+            validated). The answer is the same: the loop still ends only when the best path is
+            fully validated. Default 3: on env2's PRM-RL roadmap it needed 2.6x fewer rounds and
             half the time of k = 1 for 0.3% more edges (tools/bench_prm_rl.py, lazy section).
 
     Raises:
@@ -448,10 +448,12 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         todo = unjudged(route)
         if todo.size == 0:
             break
-        if paths_per_round > 1:  # speculative: best routes around this one's unjudged edges
+        if paths_per_round > 1 and np.any(todo < n_road):
+            # speculative: the best routes around this one's unjudged roadmap edges (start and
+            # goal edges are not avoided: they are few and judged at the query's start anyway)
             avoid = alive.copy()
             for _ in range(paths_per_round - 1):
-                avoid[todo] = False
+                avoid[todo[todo < n_road]] = False
                 other = _best_route(size, g_src, g_dst, cost, rate, avoid, s_node, g_node,
                                     objective, budget)
                 if other is None:
