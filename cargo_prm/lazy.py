@@ -353,11 +353,11 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         stats: filled with what the query did.
         paths_per_round: 1 validates only the best path's unjudged edges per round (Lazy
             PRM). k > 1 also validates, in the same batch, the unjudged edges of up to k - 1
-            best paths that avoid the unjudged roadmap edges found so far in the round
-            (speculation: fewer, larger batches for a batched simulator, perhaps more edges
-            validated). The answer is the same: the loop still ends only when the best path is
-            fully validated. Default 3: on env2's PRM-RL roadmap it needed 2.6x fewer rounds and
-            half the time of k = 1 for 0.3% more edges (tools/bench_prm_rl.py, lazy section).
+            best paths that avoid the unjudged edges found so far in the round, when the best
+            path has unjudged roadmap edges (speculation: fewer, larger batches for a batched
+            simulator, perhaps more edges validated). The answer is the same: the loop still
+            ends only when the best path is fully validated. Default 3 (measured in
+            tools/bench_prm_rl.py's lazy section: fewer rounds and less time than k = 1).
 
     Raises:
         InputError: bad objective or floor, start or goal outside the space or in collision.
@@ -449,11 +449,11 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         if todo.size == 0:
             break
         if paths_per_round > 1 and np.any(todo < n_road):
-            # speculative: the best routes around this one's unjudged roadmap edges (start and
-            # goal edges are not avoided: they are few and judged at the query's start anyway)
+            # speculative: the best routes around this one's unjudged edges (only while
+            # roadmap edges are unjudged: a path over cached verdicts needs no alternatives)
             avoid = alive.copy()
             for _ in range(paths_per_round - 1):
-                avoid[todo[todo < n_road]] = False
+                avoid[todo] = False
                 other = _best_route(size, g_src, g_dst, cost, rate, avoid, s_node, g_node,
                                     objective, budget)
                 if other is None:

@@ -237,6 +237,13 @@ def rl_roadmap(args: argparse.Namespace, world, planner, settings: dict, progres
     from cargo_prm.lazy import LazyRoadmap, lazy_reuse_or_build
 
     def build() -> LazyRoadmap:
+        from indoor.cli import rule_text
+
+        how = "geometric, edges validated by the queries" if args.lazy else \
+            "every candidate edge validated"
+        print(f"settings  {settings['nodes']} nodes, "
+              f"{rule_text(settings['connection_distance'], settings['k'])}, seed "
+              f"{settings['seed']}; building ({how}) ...", flush=True)
         lazy = LazyRoadmap.build(world.space, planner, settings["nodes"],
                                  estimate=edge_estimate(world),
                                  connection_distance=settings["connection_distance"],
