@@ -336,7 +336,8 @@ class QueryStats:
 def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray,
                *, objective: str = "cost", min_reliability: float | None = None,
                estimate: EdgeEstimate | None = None, smooth: bool = False,
-               stats: QueryStats | None = None, paths_per_round: int = 3) -> Path:
+               stats: QueryStats | None = None, paths_per_round: int = 3,
+               progress: Progress | None = None) -> Path:
     """Plan from ``start`` to ``goal``, validating only the edges the best path needs.
 
     Args:
@@ -351,6 +352,7 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         estimate: optimistic verdict of unvalidated start/goal edges (default: length).
         smooth: shortcut-smooth the validated path with ``planner``.
         stats: filled with what the query did.
+        progress: reports the edges validated, round by round.
         paths_per_round: 1 validates only the best path's unjudged edges per round (Lazy
             PRM). k > 1 also validates, in the same batch, the unjudged edges of up to k - 1
             best paths that avoid the unjudged edges found so far in the round, when the best
@@ -425,57 +427,60 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
                           att_validated[np.maximum(route - n_road, 0) % max(n_att, 1)])
         return route[~judged]
 
-    while True:
-        stats.rounds += 1
-        road = np.arange(n_road) % max(m, 1)
-        r_val = lazy.validated[road]
-        r_cost = np.where(r_val, lazy.cost[road], base.cost[road])
-        r_rate = np.where(r_val, lazy.success_rate[road], 1.0)
-        r_alive = ~r_val | lazy.ok[road]
-        cost = np.concatenate([r_cost, np.where(att_validated, att_cost, a_est)])
-        rate = np.concatenate([r_rate, np.where(att_validated, att_rate, 1.0)])
-        alive = np.concatenate([r_alive, ~att_validated | att_ok])
-        route = _best_route(size, g_src, g_dst, cost, rate, alive, s_node, g_node, objective,
-                            budget)
-        if route is None:
-            stats.seconds = time.perf_counter() - t0
-            floor = "" if budget is None else f" above reliability {min_reliability:g}"
-            raise NoPathError(
-                f"no path{floor} joins start and goal over the agent's edges ({n} nodes, "
-                f"{lazy.n_validated} of {m} candidate edges validated, "
-                f"{int(np.count_nonzero(lazy.validated & ~lazy.ok))} rejected); add nodes or "
-                "raise the connection distance")
-        todo = unjudged(route)
-        if todo.size == 0:
-            break
-        if paths_per_round > 1 and np.any(todo < n_road):
-            # speculative: the best routes around this one's unjudged edges (only while
-            # roadmap edges are unjudged: a path over cached verdicts needs no alternatives)
-            avoid = alive.copy()
-            for _ in range(paths_per_round - 1):
-                avoid[todo] = False
-                other = _best_route(size, g_src, g_dst, cost, rate, avoid, s_node, g_node,
-                                    objective, budget)
-                if other is None:
-                    break
-                todo = np.union1d(todo, unjudged(other))
-        road_pos, att_pos = todo[todo < n_road] % max(m, 1), todo[todo >= n_road] - n_road
-        todo_road = np.unique(road_pos)
-        todo_att = np.unique(att_pos)
-        # one planner batch for every unjudged edge of the path (an undirected candidate in
-        # its stored direction: its planner is symmetric)
-        pa = np.concatenate([base.nodes[base.edges[todo_road, 0]], a_pts[todo_att]])
-        pb = np.concatenate([base.nodes[base.edges[todo_road, 1]], b_pts[todo_att]])
-        batch = planner.connect(pa, pb)
-        k = todo_road.size
-        lazy.record(todo_road, EdgeBatch(batch.ok[:k], batch.cost[:k], batch.success_rate[:k]))
-        att_validated[todo_att] = True
-        att_ok[todo_att] = batch.ok[k:]
-        att_cost[todo_att] = np.where(batch.ok[k:], batch.cost[k:], np.inf)
-        att_rate[todo_att] = batch.success_rate[k:]
-        stats.validated_roadmap_edges += int(k)
-        stats.validated_attach_edges += int(todo_att.size)
-        stats.rejected += int(np.count_nonzero(~batch.ok))
+    with resolve(progress).task("lazy query: validating the path's edges",
+                                unit="edges") as task:
+        while True:
+            stats.rounds += 1
+            road = np.arange(n_road) % max(m, 1)
+            r_val = lazy.validated[road]
+            r_cost = np.where(r_val, lazy.cost[road], base.cost[road])
+            r_rate = np.where(r_val, lazy.success_rate[road], 1.0)
+            r_alive = ~r_val | lazy.ok[road]
+            cost = np.concatenate([r_cost, np.where(att_validated, att_cost, a_est)])
+            rate = np.concatenate([r_rate, np.where(att_validated, att_rate, 1.0)])
+            alive = np.concatenate([r_alive, ~att_validated | att_ok])
+            route = _best_route(size, g_src, g_dst, cost, rate, alive, s_node, g_node, objective,
+                                budget)
+            if route is None:
+                stats.seconds = time.perf_counter() - t0
+                floor = "" if budget is None else f" above reliability {min_reliability:g}"
+                raise NoPathError(
+                    f"no path{floor} joins start and goal over the agent's edges ({n} nodes, "
+                    f"{lazy.n_validated} of {m} candidate edges validated, "
+                    f"{int(np.count_nonzero(lazy.validated & ~lazy.ok))} rejected); add nodes or "
+                    "raise the connection distance")
+            todo = unjudged(route)
+            if todo.size == 0:
+                break
+            if paths_per_round > 1 and np.any(todo < n_road):
+                # speculative: the best routes around this one's unjudged edges (only while
+                # roadmap edges are unjudged: a path over cached verdicts needs no alternatives)
+                avoid = alive.copy()
+                for _ in range(paths_per_round - 1):
+                    avoid[todo] = False
+                    other = _best_route(size, g_src, g_dst, cost, rate, avoid, s_node, g_node,
+                                        objective, budget)
+                    if other is None:
+                        break
+                    todo = np.union1d(todo, unjudged(other))
+            road_pos, att_pos = todo[todo < n_road] % max(m, 1), todo[todo >= n_road] - n_road
+            todo_road = np.unique(road_pos)
+            todo_att = np.unique(att_pos)
+            # one planner batch for every unjudged edge of the path (an undirected candidate in
+            # its stored direction: its planner is symmetric)
+            pa = np.concatenate([base.nodes[base.edges[todo_road, 0]], a_pts[todo_att]])
+            pb = np.concatenate([base.nodes[base.edges[todo_road, 1]], b_pts[todo_att]])
+            batch = planner.connect(pa, pb)
+            k = todo_road.size
+            lazy.record(todo_road, EdgeBatch(batch.ok[:k], batch.cost[:k], batch.success_rate[:k]))
+            att_validated[todo_att] = True
+            att_ok[todo_att] = batch.ok[k:]
+            att_cost[todo_att] = np.where(batch.ok[k:], batch.cost[k:], np.inf)
+            att_rate[todo_att] = batch.success_rate[k:]
+            stats.validated_roadmap_edges += int(k)
+            stats.validated_attach_edges += int(todo_att.size)
+            stats.rejected += int(np.count_nonzero(~batch.ok))
+            task.update(len(pa), note=f"round {stats.rounds}, {stats.rejected} rejected")
 
     pos = route  # graph edge indices: roadmap candidates first, then start/goal edges
     nodes_seq = np.concatenate([[g_src[route[0]]], g_dst[route]])

@@ -194,7 +194,7 @@ def run_plan(args: argparse.Namespace) -> int:
         try:
             path = query(roadmap, planner, start, goal, smooth=args.smooth,
                          objective=args.objective) if policy is None else \
-                rl_query(args, world, lazy, planner, start, goal)
+                rl_query(args, world, lazy, planner, start, goal, progress)
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    map {t_map * 1e3:.1f} ms, build {t_build * 1e3:.1f} ms, "

@@ -266,7 +266,7 @@ def rl_roadmap(args: argparse.Namespace, world, planner, settings: dict, progres
     return lazy, origin, t_build
 
 
-def rl_query(args: argparse.Namespace, world, lazy, planner, start, goal):
+def rl_query(args: argparse.Namespace, world, lazy, planner, start, goal, progress=None):
     """Query the PRM-RL roadmap (validating the edges the path needs, if any are pending),
     print what was validated and keep the new verdicts in ``--roadmap``."""
     from cargo_prm.lazy import QueryStats, lazy_query
@@ -275,7 +275,7 @@ def rl_query(args: argparse.Namespace, world, lazy, planner, start, goal):
     try:
         return lazy_query(lazy, planner, start, goal, objective=args.objective,
                           min_reliability=args.min_reliability, estimate=edge_estimate(world),
-                          smooth=args.smooth, stats=stats)
+                          smooth=args.smooth, stats=stats, progress=progress)
     finally:
         print(f"lazy      {stats.rounds} searches, {stats.validated_roadmap_edges} roadmap and "
               f"{stats.validated_attach_edges} start/goal edges validated "

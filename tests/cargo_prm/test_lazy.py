@@ -170,3 +170,19 @@ def test_time_estimate_never_exceeds_the_speed_bound():
     assert floor.cost(planner, np.zeros((1, 2)), np.array([[0.1, 0.0]])) == pytest.approx([0.1])
     with pytest.raises(InputError):
         EdgeEstimate(speed=0.0)
+
+
+def test_a_lazy_query_reports_its_rounds(flaky):
+    import io
+
+    from cargo_prm.progress import Progress
+
+    space, planner = flaky
+    lazy = LazyRoadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
+    stream = io.StringIO()
+    stats = QueryStats()
+    lazy_query(lazy, planner, *QUERIES[1], stats=stats,
+               progress=Progress(stream=stream, interval_s=0.0, terminal=False))
+    lines = stream.getvalue().splitlines()
+    assert len(lines) >= stats.rounds - 1 and "rejected" in lines[-1]
+    assert f"{stats.validated_roadmap_edges + stats.validated_attach_edges} edges" in lines[-1]
