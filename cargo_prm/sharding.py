@@ -202,12 +202,12 @@ class RayExecutor:
             self.workers = int(workers)
         self._task = ray.remote(num_cpus=1)(judge_shard)
         self._planner_ref = None
-        self._planner_id = None
+        self._planner = None  # the planner behind _planner_ref (kept: no id reuse)
 
     def judge(self, planner: LocalPlanner, shards: Sequence[Shard]) -> list[Verdict]:
         ray = self._ray
-        if self._planner_id != id(planner):  # ship the planner once, not with every shard
-            self._planner_ref, self._planner_id = ray.put(planner), id(planner)
+        if self._planner is not planner:  # ship the planner once, not with every shard
+            self._planner_ref, self._planner = ray.put(planner), planner
         futures = [self._task.remote(self._planner_ref, a, b) for a, b in shards]
         return ray.get(futures)
 
