@@ -30,6 +30,7 @@ def test_lazy_and_eager_give_paths_of_the_same_reliability(setting):
     eager = Roadmap.build(world.space, planner, 70, connection_distance=4.0, seed=3)
     lazy = LazyRoadmap.build(world.space, planner, 70, estimate=estimate,
                              connection_distance=4.0, seed=3)
+    complete = LazyRoadmap.from_validated(eager)  # the eager roadmap, for the floor query
     rng = np.random.default_rng(5)
     free = world.raw.cell_center(*np.nonzero(~world.inflated.occupied)[::-1])
     answered = rounds = 0
@@ -50,5 +51,13 @@ def test_lazy_and_eager_give_paths_of_the_same_reliability(setting):
             answered += 1
             assert got.success_probability == pytest.approx(want.success_probability)
             assert got.cost == pytest.approx(want.cost)
+        # the fastest path above a floor: the same from lazy and from eager verdicts
+        try:
+            want = lazy_query(complete, planner, start, goal, min_reliability=0.9,
+                              estimate=estimate)
+        except NoPathError:
+            continue
+        got = lazy_query(lazy, planner, start, goal, min_reliability=0.9, estimate=estimate)
+        assert got.success_probability >= 0.9 and got.cost == pytest.approx(want.cost)
     assert answered >= 4 and rounds > answered  # some queries re-planned around rejections
     assert lazy.n_validated < 0.3 * lazy.n_candidates
