@@ -11,6 +11,12 @@ The simulator is a :class:`cargo_prm.rollout.BatchSimulator` that can also re-ta
 without moving them: ``set_goals(index, goals) -> obs (B, k)`` (observations of all robots with
 the new goals; the leg's time-out restarts). Robots that finished leave the batch when the
 simulator has ``select(keep)``.
+
+Pass-through and at-rest arrivals: the executive switches at ``switch_radius`` whatever the
+robot's state (a pass-through waypoint). With ``arrive_on_success`` the last waypoint counts only
+once the simulator also reports success there (e.g. an arrival at rest: speed, swing and dwell
+rules of the simulator), not on distance alone; the simulator learns which goal is final from
+its own ``reset`` arguments (``reset_kwargs``).
 """
 
 from __future__ import annotations
@@ -56,11 +62,13 @@ class Executive:
         switch_radius: distance (space units) at which the next waypoint becomes the goal.
         goal_radius: distance to the last waypoint that counts as arrival.
         time_limit: seconds after which a robot still driving is stopped (time-out).
+        arrive_on_success: the last waypoint also needs the simulator's success flag.
     """
 
     switch_radius: float = 0.5
     goal_radius: float = 0.3
     time_limit: float = 1200.0
+    arrive_on_success: bool = False
 
     def run(self, sim, policy, paths: list[np.ndarray], rng: np.random.Generator | None = None,
             record: bool = False, **reset_kwargs) -> ExecutionResult:
@@ -95,6 +103,8 @@ class Executive:
             dist = np.linalg.norm(pos - cur, axis=1)
             final = target[alive] == last[alive]
             arrived = final & (dist < self.goal_radius) & ~bad
+            if self.arrive_on_success:
+                arrived &= ok
             switch = ~final & (dist < self.switch_radius) & ~bad
             elapsed = np.asarray(sim.elapsed(), dtype=float)
             code = np.where(bad, COLLISION, np.where(arrived, REACHED, 0))

@@ -247,6 +247,7 @@ class SwingFreeSim:
     batch: int
     params: QuadLoadParams = field(default_factory=QuadLoadParams)
     task: TaskConfig = field(default_factory=TaskConfig)
+    record_substeps: bool = False  # keep every physics step's state of the last step()
 
     def __post_init__(self) -> None:
         if self.task.noisy:
@@ -274,6 +275,9 @@ class SwingFreeSim:
         self._per_flight = (self.task.load_range is not None
                             or self.task.cable_range is not None)
         self.rng = np.random.default_rng(0)
+        # with record_substeps: (substeps + 1, B, 15) states of the last step(), first the
+        # state it started from (the PRM-RL validator checks the motion between them)
+        self.substeps = np.empty((0, b, 15))
 
     # ------------------------------------------------------------------ tasks
     def random_goals(self, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -406,14 +410,19 @@ class SwingFreeSim:
         band = np.zeros(self.batch, dtype=bool)
         swing = np.zeros(self.batch)
         limited = bool(np.isfinite(self.ceiling).any() or np.isfinite(self.floor).any())
+        track = [self.state] if self.record_substeps else None
         for _ in range(substeps):
             self.state, tension = step(self.state, a, p, c.physics_dt, wind)
+            if track is not None:
+                track.append(self.state)
             slack |= tension <= 0
             self.min_tension = np.minimum(self.min_tension, tension)
             swing = np.maximum(swing, swing_angle(self.state))
             if limited:
                 load_z = self.state[:, 2] + self.cable * self.state[:, 8]
                 band |= (self.state[:, 2] > self.ceiling) | (load_z < self.floor)
+        if track is not None:
+            self.substeps = np.stack(track)
         self.max_swing = np.maximum(self.max_swing, swing)
         self.t += c.control_dt
         s = self.state

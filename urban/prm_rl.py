@@ -1,0 +1,438 @@
+"""PRM-RL in the city: the swing-free agent validates roadmap edges and flies the routes.
+
+:class:`SlungLoadBatch` is the :class:`cargo_prm.rollout.BatchSimulator` over
+:class:`urban.swingfree.SwingFreeSim` that :class:`cargo_prm.rollout.PolicyRollout` (edge
+validation) and :class:`cargo_prm.executive.Executive` (path following) both drive:
+
+* ``reset(starts, goals, rng, keys=None, finals=None)``; ``step(actions) -> obs, done, success,
+  violation`` (``done``: success, violation or the leg's time-out); ``positions()`` (quadrotor,
+  scene ENU m); ``elapsed()`` (s since reset, over all legs); ``select(keep)``;
+  ``set_goals(index, goals)`` (the executive's switch: new goal where the vehicle is, leg
+  time-out restarted, arrival kind set).
+* Noise per edge (``keyed_noise = True``): every random draw of a robot - its start state, the
+  steady wind, the actuation bias, the gusts, the sensor and actuation noise of each step - is a
+  function of its key (:func:`cargo_prm.keyed_noise.edge_keys`) and of the draw's number only
+  (:class:`KeyedGenerator`), so an edge's verdict is the same alone or among thousands.
+* Conditions (:class:`RolloutConditions`, defaults): the swing-free evaluation's baseline
+  noise (sensor, actuation, bias) with a steady wind up to 1.5 m/s plus the ``wind-gusts``
+  condition's Ornstein-Uhlenbeck gusts (0.75 m/s, 2 s), the nominal load, the 10-degree
+  bound, the 25 s leg time-out.
+* Starts: a rollout from the mission's start (``origins``) starts at rest, as the executive
+  does there. Any other rollout starts at rest with probability ``rest_share`` (0.25) and
+  otherwise in motion, in a state drawn from a pool of **hand-over states**: the agent itself,
+  in the same noise, flies ``pool_size`` pass-through hops of 4-15 m (random directions as the
+  training goals) from rest, and each state is taken at the control step the waypoint's
+  1 m radius is entered - what the executive hands over at a switch. The incoming direction is
+  uniform relative to the edge (any turn at a node), the pool is drawn from the seed alone.
+* Arrivals: pass-through (within ``pass_radius`` 1 m, speed at most 3 m/s, swing under the
+  bound) except where the goal is a delivery point (``deliveries``, or the ``finals`` given to
+  ``reset``): there at rest (0.5 m, 0.3 m/s, 3 degrees, held 1 s).
+* Scene: every control step's swept vehicle (quadrotor, cable and load at their simulated,
+  swung positions) is checked against the buildings and the altitude band by
+  :class:`urban.rollout_checks.SweptVehicleCheck`; a contact or a band crossing is a violation
+  (``collided`` / ``out_of_band`` say which). The simulator's own band (what the agent
+  observes with ``obs_extras``) is set to the altitude band.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from cargo_prm.errors import InputError
+from cargo_prm.keyed_noise import keyed_normal, keyed_uniform, splitmix64
+from cargo_prm.rollout import PolicyRollout
+from urban.conditions import CRUISE_SPEED, GUST_STD, GUST_TAU, condition_task
+from urban.dynamics import QuadLoadParams, hover_state
+from urban.rollout_checks import SweptVehicleCheck
+from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
+
+POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool
+
+
+class KeyedGenerator:
+    """The part of :class:`numpy.random.Generator` the simulator uses (``normal``, ``uniform``,
+    ``random``), with row ``i`` of every draw a function of ``keys[i]`` and of the draw's
+    number since this object was made (SplitMix64 + Box-Muller,
+    :mod:`cargo_prm.keyed_noise`). Every draw's first dimension is the batch."""
+
+    def __init__(self, keys: np.ndarray) -> None:
+        self.keys = np.asarray(keys, dtype=np.uint64).copy()
+        self.counter = 0
+
+    def _shape(self, size) -> tuple[int, ...]:
+        shape = (size,) if np.ndim(size) == 0 else tuple(size)
+        if not shape or shape[0] != len(self.keys):
+            raise ValueError(f"keyed draws need the batch ({len(self.keys)}) first, got {shape}")
+        return shape
+
+    def _next(self) -> int:
+        self.counter += 1
+        return self.counter
+
+    def random(self, size=None) -> np.ndarray:
+        shape = self._shape(size)
+        k = int(np.prod(shape[1:], dtype=np.int64))
+        return keyed_uniform(self.keys, self._next(), k).reshape(shape)
+
+    def uniform(self, low=0.0, high=1.0, size=None) -> np.ndarray:
+        return low + (np.asarray(high) - low) * self.random(size)
+
+    def normal(self, loc=0.0, scale=1.0, size=None) -> np.ndarray:
+        shape = self._shape(size)
+        k = int(np.prod(shape[1:], dtype=np.int64))
+        return loc + scale * keyed_normal(self.keys, self._next(), k).reshape(shape)
+
+    def select(self, keep: np.ndarray) -> None:
+        self.keys = self.keys[keep]
+
+
+@dataclass(frozen=True)
+class RolloutConditions:
+    """Conditions of edge rollouts and simulated flights (module docstring; SI units).
+
+    Attributes:
+        wind_max: steady wind's largest speed, m/s (drawn per flight).
+        gust_std: gusts' stationary standard deviation, m/s (0: none).
+        rest_share: share of rollouts (not from the mission's start) that start at rest.
+        pool_size: hand-over states flown for the moving starts.
+        time_limit: leg time-out, s.
+        noisy: sensor and actuation noise and wind (False: none of them).
+    """
+
+    wind_max: float = 1.5
+    gust_std: float = GUST_STD
+    rest_share: float = 0.25
+    pool_size: int = 256
+    time_limit: float = 25.0
+    noisy: bool = True
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.wind_max) and self.wind_max >= 0 and self.gust_std >= 0):
+            raise InputError("wind and gust speeds must be 0 m/s or more")
+        if not 0.0 <= self.rest_share <= 1.0:
+            raise InputError(f"rest share must lie in [0, 1], got {self.rest_share}")
+        if self.pool_size < 1 or not self.time_limit > 0:
+            raise InputError("the hand-over pool needs a state and the legs a time limit")
+
+    def task(self, base: TaskConfig | None = None) -> TaskConfig:
+        """The simulator's task: the evaluation's baseline with these winds, every goal
+        pass-through unless told otherwise, the agent's observed band extras on."""
+        task = condition_task("baseline", base=base)
+        return replace(task, wind_max=self.wind_max, gust_std=self.gust_std, gust_tau=GUST_TAU,
+                       time_limit=self.time_limit, noisy=self.noisy, cruise_speed=CRUISE_SPEED)
+
+
+def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParams,
+                    seed: int, hop: tuple[float, float] = POOL_HOP) -> np.ndarray:
+    """(pool_size, 15) states relative to the vehicle's position as ``policy`` hands them over at
+    a pass-through waypoint (module docstring), from seed ``seed`` alone. Hops that fail are
+    flown again with fresh waypoints (at most 20 rounds)."""
+    task = replace(conditions.task(), pass_fraction=1.0, min_distance=hop[0],
+                   max_distance=hop[1], dwell=0.0)
+    rng = np.random.default_rng([int(seed), 0x48414E44])
+    n = conditions.pool_size
+    out = np.empty((0, 15))
+    for _ in range(20):
+        m = n - len(out)
+        if m <= 0:
+            break
+        sim = SwingFreeSim(m, params, task)
+        tasks = sim.draw_tasks(m, rng)
+        obs = sim.reset(np.zeros((m, 3)), tasks.goals, rng, tasks=tasks)
+        done = np.zeros(m, dtype=bool)
+        caught = np.full((m, 15), np.nan)
+        while not done.all():
+            actions = np.asarray(policy.act(obs), dtype=float)
+            actions[done] = 0.0
+            obs, _, ok, bad, trunc = sim.step(actions)
+            new = ok & ~done
+            caught[new] = sim.state[new]
+            done |= ok | bad | trunc
+        got = caught[np.isfinite(caught[:, 0])]
+        got[:, 0:3] = 0.0
+        out = np.concatenate([out, got])
+    if len(out) < n:
+        raise InputError(f"the agent reached only {len(out)} of {n} pass-through hand-over "
+                         "waypoints in 20 rounds; it cannot fly chained legs")
+    return out[:n]
+
+
+def _rows_in(points: np.ndarray, targets: np.ndarray | None) -> np.ndarray:
+    """(B,) bool: rows of ``points`` (B, 3) equal (to 1 um) to a row of ``targets``."""
+    if targets is None or len(targets) == 0 or len(points) == 0:
+        return np.zeros(len(points), dtype=bool)
+    d = np.abs(points[:, None, :] - np.asarray(targets, dtype=float)[None]).max(axis=2)
+    return (d < 1e-6).any(axis=1)
+
+
+class SlungLoadBatch:
+    """B quadrotor-with-load flights for PRM-RL (module docstring).
+
+    Args:
+        batch: robots.
+        check: the scene check of flown states (None: no scene, only the simulator's rules).
+        params: the flown vehicle.
+        conditions: wind, gusts, noise, starts.
+        pool: (P, 15) hand-over states for moving starts (None: every start at rest).
+        origins: (k, 3) points where flights start at rest (the mission's start).
+        deliveries: (k, 3) points where arrivals are at rest (the delivery point).
+    """
+
+    keyed_noise = True
+
+    def __init__(self, batch: int, check: SweptVehicleCheck | None = None,
+                 params: QuadLoadParams | None = None,
+                 conditions: RolloutConditions | None = None, pool: np.ndarray | None = None,
+                 origins: np.ndarray | None = None,
+                 deliveries: np.ndarray | None = None) -> None:
+        self.params = params or QuadLoadParams()
+        self.conditions = conditions or RolloutConditions()
+        self.task = self.conditions.task()
+        self.sim = SwingFreeSim(batch, self.params, self.task, record_substeps=True)
+        self.check = check
+        self.pool = pool
+        self.origins = None if origins is None else np.atleast_2d(origins)
+        self.deliveries = None if deliveries is None else np.atleast_2d(deliveries)
+        self.clock = np.zeros(batch)
+        self.finals: np.ndarray | None = None
+        self.collided = np.zeros(batch, dtype=bool)
+        self.out_of_band = np.zeros(batch, dtype=bool)
+        self.started_free = np.ones(batch, dtype=bool)
+
+    @property
+    def batch(self) -> int:
+        return self.sim.batch
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, starts: np.ndarray, goals: np.ndarray, rng: np.random.Generator | None,
+              keys: np.ndarray | None = None, finals: np.ndarray | None = None) -> np.ndarray:
+        """Start all B robots at ``starts`` (B, 3) towards ``goals`` (B, 3), scene ENU m.
+
+        ``keys`` (B,) uint64: per-robot noise (else ``rng``, a shared generator). ``finals``
+        (B, 3): each robot's delivery point (the executive's last waypoint); arrivals there are
+        at rest, as at ``deliveries``."""
+        starts = np.asarray(starts, dtype=float).reshape(-1, 3)
+        goals = np.asarray(goals, dtype=float).reshape(-1, 3)
+        b = len(starts)
+        if b != self.sim.batch:
+            raise ValueError(f"the simulator holds {self.sim.batch} robots, not {b}")
+        if keys is not None:
+            rng = KeyedGenerator(keys)
+        elif rng is None:
+            raise ValueError("reset needs keys or a generator")
+        self.finals = None if finals is None else np.asarray(finals, float).reshape(-1, 3)
+        states = hover_state(b)
+        at_rest = _rows_in(starts, self.origins)
+        choice = rng.random((b, 2))  # drawn for every robot: the streams stay aligned
+        if self.pool is not None and len(self.pool):
+            moving = (choice[:, 0] >= self.conditions.rest_share) & ~at_rest
+            pick = np.minimum((choice[:, 1] * len(self.pool)).astype(np.int64),
+                              len(self.pool) - 1)
+            states[moving] = self.pool[pick[moving]]
+        pass_through = ~self._delivery(goals, self.finals)
+        tasks = Tasks(goals - starts, states, pass_through, *self._band(starts),
+                      np.full(b, np.nan), np.full(b, np.nan))
+        obs = self.sim.reset(starts, goals, rng, tasks=tasks)
+        self.clock = np.zeros(b)
+        self.collided = np.zeros(b, dtype=bool)
+        self.out_of_band = np.zeros(b, dtype=bool)
+        self.started_free = np.ones(b, dtype=bool)
+        if self.check is not None:
+            self.started_free = self.check.start_free(self.sim.state, self.sim.cable)
+        return obs
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        obs, _, success, violation, truncated = self.sim.step(actions)
+        self.clock += self.task.control_dt
+        if self.check is not None:
+            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable)
+            self.collided = ~free | ~self.started_free
+            self.out_of_band = ~in_band
+            self.started_free = np.ones(self.batch, dtype=bool)  # reported once
+            bad = self.collided | self.out_of_band
+            violation = violation | bad
+            success = success & ~bad
+            truncated = truncated & ~bad
+        return obs, success | violation | truncated, success, violation
+
+    def positions(self) -> np.ndarray:
+        """(B, 3) quadrotor positions, scene ENU m."""
+        return self.sim.state[:, 0:3].copy()
+
+    def load_positions(self) -> np.ndarray:
+        """(B, 3) load positions (swung), scene ENU m."""
+        s = self.sim.state
+        return s[:, 0:3] + self.sim.cable[:, None] * s[:, 6:9]
+
+    def swing(self) -> np.ndarray:
+        """(B,) swing angles now, radians."""
+        return self.sim.residual_swing()
+
+    def speed(self) -> np.ndarray:
+        return np.linalg.norm(self.sim.state[:, 3:6], axis=1)
+
+    def elapsed(self) -> np.ndarray:
+        """(B,) seconds since reset (all legs)."""
+        return self.clock.copy()
+
+    def select(self, keep: np.ndarray) -> None:
+        """Keep robots ``keep`` (indices or mask) in that order; the others leave the batch."""
+        keep = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep)
+        sim = self.sim
+        for name in ("state", "goal", "wind", "gust", "bias", "t", "prev_dist", "min_tension",
+                     "max_swing", "pass_through", "ceiling", "floor", "m_load", "cable",
+                     "since", "entry_swing", "band_violation", "swing_violation"):
+            setattr(sim, name, getattr(sim, name)[keep])
+        sim.substeps = sim.substeps[:, keep]
+        sim.batch = len(keep)
+        if isinstance(sim.rng, KeyedGenerator):
+            sim.rng.select(keep)
+        for name in ("clock", "collided", "out_of_band", "started_free"):
+            setattr(self, name, getattr(self, name)[keep])
+        if self.finals is not None:
+            self.finals = self.finals[keep]
+
+    def set_goals(self, index: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Robots ``index`` fly on to ``goals`` (n, 3) from where they are (the executive's
+        switch): at rest where the goal is a delivery point, else pass-through; their leg
+        time-out restarts. Returns the observations of all robots."""
+        idx = np.asarray(index, dtype=np.int64)
+        goals = np.asarray(goals, dtype=float).reshape(len(idx), 3)
+        sim = self.sim
+        sim.goal[idx] = goals
+        finals = None if self.finals is None else self.finals[idx]
+        sim.pass_through[idx] = ~self._delivery(goals, finals)
+        sim.t[idx] = 0.0
+        sim.prev_dist[idx] = np.linalg.norm(goals - sim.state[idx, 0:3], axis=1)
+        sim.since[idx] = np.nan
+        sim.entry_swing[idx] = np.nan
+        return sim.observe()
+
+    # ------------------------------------------------------------------ helpers
+    def _delivery(self, goals: np.ndarray, finals: np.ndarray | None) -> np.ndarray:
+        """(n,) bool: ``goals`` (n, 3) that are delivery points (``deliveries``, or the row's
+        own final waypoint in ``finals`` (n, 3))."""
+        at = _rows_in(goals, self.deliveries)
+        if finals is not None:
+            at |= np.abs(goals - finals).max(axis=1) < 1e-6
+        return at
+
+    def _band(self, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The simulator's ceiling (quadrotor) and floor (load) relative to each start: the
+        altitude band's top, and its bottom less the cable (the load hanging at the bottom)."""
+        b = len(starts)
+        if self.check is None:
+            return np.full(b, np.inf), np.full(b, -np.inf)
+        g = self.check.checker.scene.ground_z
+        band = self.check.checker.band
+        ceiling = g + band.max_height - starts[:, 2]
+        floor = g + band.min_height - self.params.cable_length - starts[:, 2]
+        return ceiling, floor
+
+
+@dataclass(frozen=True)
+class RLPlannerConfig:
+    """Settings of the urban PRM-RL local planner.
+
+    Attributes:
+        n_rollouts: rollouts per candidate edge (N).
+        threshold: minimum success rate (of its lower confidence bound where ``confidence``).
+        confidence: one-sided Clopper-Pearson level; None = bare fraction (PRM-RL's rule).
+        max_distance: longest edge offered to the agent, m (its training range is 2-15 m).
+        seed: seed of the rollouts' noise and of the hand-over pool.
+        max_batch: robots simulated at once.
+    """
+
+    n_rollouts: int = 20
+    threshold: float = 0.9
+    confidence: float | None = None
+    max_distance: float = 15.0
+    seed: int = 0
+    max_batch: int = 8192
+
+    def __post_init__(self) -> None:
+        if self.n_rollouts < 1:
+            raise InputError(f"--rollouts must be at least 1, got {self.n_rollouts}")
+        if not (0.0 < self.threshold <= 1.0):
+            raise InputError(f"--threshold must lie in (0, 1], got {self.threshold}")
+        if self.confidence is not None and not (0.5 <= self.confidence < 1.0):
+            raise InputError(f"confidence must lie in [0.5, 1), got {self.confidence}")
+        if not self.max_distance > 0:
+            raise InputError("the longest edge must be positive")
+
+
+def load_agent(stem: str | Path | None = None, shield: bool = True):
+    """The swing-free agent: the policy (``stem``, default the shipped one) behind its swing
+    shield (``shield=False``: the network alone); ``name`` carries the weights' digest."""
+    from urban.policy import DEFAULT_POLICY, TorchPolicy
+    from urban.shield import SwingShield
+
+    stem = Path(DEFAULT_POLICY if stem is None else stem)
+    stem = stem.with_suffix("") if stem.suffix in (".pt", ".json") else stem
+    policy = TorchPolicy.load(stem)
+    digest = hashlib.sha256(stem.with_suffix(".pt").read_bytes()).hexdigest()[:16]
+    if not shield:
+        policy.name = f"swingfree-net:{digest}"
+        return policy
+    agent = SwingShield(policy, QuadLoadParams(), condition_task("baseline"))
+    agent.name = f"swingfree+shield:{digest}"
+    return agent
+
+
+class UrbanRollout(PolicyRollout):
+    """:class:`cargo_prm.rollout.PolicyRollout` over :class:`SlungLoadBatch` in a scene (no
+    point checks of its own: the simulator checks the swept vehicle). ``origins`` and
+    ``deliveries`` (the query's start and goal) change only the edges that start or end there,
+    so they are not part of the fingerprint."""
+
+    def __init__(self, world, agent, config: RLPlannerConfig | None = None,
+                 conditions: RolloutConditions | None = None, progress=None,
+                 params: QuadLoadParams | None = None) -> None:
+        c = config or RLPlannerConfig()
+        self.conditions = conditions or RolloutConditions()
+        self.params = params or QuadLoadParams()
+        self.check = SweptVehicleCheck(world.checker)
+        self.agent = agent
+        self.origins: np.ndarray | None = None
+        self.deliveries: np.ndarray | None = None
+        self._pool: np.ndarray | None = None
+        super().__init__(world.space, world.checker, self._make_sim, agent,
+                         n_rollouts=c.n_rollouts, threshold=c.threshold,
+                         max_distance=c.max_distance, seed=c.seed, max_batch=c.max_batch,
+                         name=f"{agent.name}|{self.conditions}", confidence=c.confidence,
+                         check_states=False, progress=progress)
+
+    @property
+    def pool(self) -> np.ndarray:
+        """The hand-over states (flown once, on first use)."""
+        if self._pool is None:
+            self._pool = handover_states(self.agent, self.conditions, self.params, self.seed)
+        return self._pool
+
+    def _make_sim(self, batch: int) -> SlungLoadBatch:
+        return SlungLoadBatch(batch, self.check, self.params, self.conditions, self.pool,
+                              self.origins, self.deliveries)
+
+    def for_query(self, start: np.ndarray, goal: np.ndarray) -> UrbanRollout:
+        """This planner with flights from ``start`` at rest and arrivals at ``goal`` at rest."""
+        self.origins = np.asarray(start, dtype=float).reshape(1, 3)
+        self.deliveries = np.asarray(goal, dtype=float).reshape(1, 3)
+        return self
+
+
+def flight_simulator(world, batch: int, conditions: RolloutConditions | None = None,
+                     params: QuadLoadParams | None = None) -> SlungLoadBatch:
+    """A simulator for the executive: starts at rest (no hand-over pool), deliveries at rest
+    (``finals`` given to ``reset``), every flown state checked in ``world``'s scene."""
+    return SlungLoadBatch(batch, SweptVehicleCheck(world.checker), params, conditions)
+
+
+def seed_keys(seed: int, n: int) -> np.ndarray:
+    """(n,) uint64 noise keys of ``n`` simulated flights of seed ``seed``."""
+    with np.errstate(over="ignore"):
+        return splitmix64(np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF)
+                          ^ splitmix64(np.arange(n, dtype=np.uint64)))
