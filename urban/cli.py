@@ -81,8 +81,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     plan.add_argument("--out", type=Path, help="mission file: .plan, .waypoints, .kml, "
                       ".geojson (default: none)")
     plan.add_argument("--plot", type=Path, help="picture of the plan (.png; default: none)")
+    add_local_planner_arguments(plan)
     add_quiet_argument(plan)
     plan.set_defaults(handler=run_plan)
+
+    from urban.fly_sim import register_fly_sim
+
+    register_fly_sim(sub)
 
     ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
                         description="Fly seeded random flights of one or every evaluation "
@@ -131,6 +136,50 @@ def register(parser: argparse.ArgumentParser) -> None:
     ev.set_defaults(handler=run_eval)
 
 
+def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--local-planner rl|sl`` and the PRM-RL settings (urban/prm_rl.py)."""
+    parser.add_argument("--local-planner", choices=("sl", "rl"), default="sl",
+                        help="sl: PRM-SL, an edge is a collision-free straight segment (cost: "
+                        "length); rl: PRM-RL, an edge is kept when the swing-free agent flies it "
+                        "in enough noisy rollouts through the scene (cost: mean flight time; "
+                        "default sl)")
+    parser.add_argument("--policy", type=Path,
+                        help="with rl: policy stem (.pt + .json; default: the shipped TD3+BC "
+                        "policy)")
+    parser.add_argument("--no-shield", action="store_true",
+                        help="with rl: the policy network alone (default: behind its swing "
+                        "shield, urban/shield.py)")
+    parser.add_argument("--rollouts", type=positive_int,
+                        help="with rl: rollouts per candidate edge (default 20)")
+    parser.add_argument("--threshold", type=positive_float,
+                        help="with rl: least success fraction that keeps an edge, in (0, 1] "
+                        "(default 0.9)")
+    parser.add_argument("--rollout-seed", type=non_negative_int,
+                        help="with rl: seed of the rollouts' noise and hand-over states "
+                        "(default 0)")
+
+
+def rl_planner(args: argparse.Namespace, world, progress=None):
+    """The PRM-RL local planner the arguments ask for (None with ``--local-planner sl``);
+    bad settings are refused before any work."""
+    rl_only = {"--policy": args.policy, "--rollouts": args.rollouts,
+               "--threshold": args.threshold, "--rollout-seed": args.rollout_seed,
+               "--no-shield": args.no_shield or None}
+    if args.local_planner != "rl":
+        given = [k for k, v in rl_only.items() if v is not None]
+        if given:
+            raise InputError(f"{', '.join(given)} only apply with --local-planner rl")
+        return None
+    from urban.prm_rl import RLPlannerConfig, UrbanRollout, load_agent, single_thread_torch
+
+    single_thread_torch()
+    config = RLPlannerConfig(n_rollouts=args.rollouts or 20,
+                             threshold=0.9 if args.threshold is None else args.threshold,
+                             seed=args.rollout_seed or 0)
+    agent = load_agent(args.policy, shield=not args.no_shield)
+    return UrbanRollout(world, agent, config)
+
+
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
     from cargo_prm.missions import write_mission
@@ -166,11 +215,16 @@ def run_plan(args: argparse.Namespace) -> int:
     _check_endpoint(world, goal, "goal")
     land_z = _check_flown_ends(world, start, goal, args)
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
-    planner = world.planner
+    rl = rl_planner(args, world)
+    planner = world.planner if rl is None else rl.for_query(start, goal)
+    if rl is not None:
+        print(f"planner   PRM-RL: {rl.n_rollouts} rollouts per edge, kept at >= "
+              f"{rl.threshold:g} success, edges up to {rl.max_distance:g} m, agent {rl.agent.name}",
+              flush=True)
     with outputs:
         def build() -> Roadmap:
-            distance = None if args.k else (args.connection_distance
-                                            or DEFAULT_CONNECTION_DISTANCE)
+            default = DEFAULT_CONNECTION_DISTANCE if rl is None else rl.max_distance
+            distance = None if args.k else (args.connection_distance or default)
             nodes, seed = args.nodes or DEFAULT_NODES, args.seed or 0
             print(f"settings  {nodes} nodes, {_rule(distance, args.k)}, seed {seed}; "
                   "building ...", flush=True)
@@ -190,7 +244,9 @@ def run_plan(args: argparse.Namespace) -> int:
             t_query = time.perf_counter() - t2
             print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "
                   f"{t_query * 1e3:.1f} ms")
-        print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m")
+        print(f"path      {path.n_waypoints} waypoints, length {path.length:.1f} m"
+              + ("" if rl is None else f", expected flight time {path.cost:.1f} s, success "
+                 f"probability {path.success_probability:.3f} (product over its legs)"))
         if "out" in outputs:
             from urban.delivery import delivery_mission
 
@@ -200,9 +256,11 @@ def run_plan(args: argparse.Namespace) -> int:
         if "plot" in outputs:
             from urban.plot import plot_urban_plan
 
+            kind = "PRM-SL" if rl is None else "PRM-RL"
             plot_urban_plan(outputs.staged("plot"), world.checker, roadmap, path,
-                            title=f"{world.scene.name}: {info['nodes']} nodes, {rule}, path "
-                                  f"{path.length:.0f} m", finish=args.finish)
+                            title=f"{world.scene.name} {kind}: {info['nodes']} nodes, {rule}, "
+                                  f"path {path.length:.0f} m", finish=args.finish,
+                            local_planner=args.local_planner)
         outputs.commit()
     if "out" in outputs:
         print(f"wrote     {args.out} ({len(mission.items)} items)")

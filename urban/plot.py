@@ -45,8 +45,14 @@ def roof_profile(checker: UrbanChecker, xy: np.ndarray) -> np.ndarray:
 
 
 def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Roadmap | None,
-                    path: Path | None, title: str = "", finish: str | None = "land") -> None:
+                    path: Path | None, title: str = "", finish: str | None = "land",
+                    local_planner: str = "sl", rl_edges: np.ndarray | None = None) -> None:
     """Top view (footprints, roadmap, path) and along-track height profile (m above ground).
+
+    Edges are drawn by how they were validated: PRM-SL edges (a collision-free straight
+    segment) thin and blue, PRM-RL edges (flown by the agent in noisy rollouts) coloured by
+    their success rate; ``rl_edges`` (E,) bool says which is which (default: every edge is
+    of ``local_planner``'s kind). The path's legs are labelled the same way.
 
     ``finish`` draws the mission's ends in the profile: the vertical take-off from the ground
     below the start, then ``"land"``: the vertical landing at the goal, ``"rtl"``: the return
@@ -69,10 +75,28 @@ def plot_urban_plan(target: str | FilePath, checker: UrbanChecker, roadmap: Road
     fig.colorbar(polys, ax=top, label="building height [m]", shrink=0.7)
     if roadmap is not None and roadmap.n_edges:
         segs = roadmap.nodes[roadmap.edges][:, :, :2]
-        top.add_collection(LineCollection(segs, colors="tab:blue", linewidths=0.1, alpha=0.12))
+        flown = (np.full(roadmap.n_edges, local_planner == "rl") if rl_edges is None
+                 else np.asarray(rl_edges, dtype=bool))
+        if (~flown).any():
+            top.add_collection(LineCollection(segs[~flown], colors="tab:blue", linewidths=0.1,
+                                              alpha=0.12))
+            top.plot([], [], color="tab:blue", lw=1,
+                     label=f"PRM-SL edges: straight segment checked ({int((~flown).sum())})")
+        if flown.any():
+            from matplotlib.colors import Normalize
+
+            rl = LineCollection(segs[flown], array=roadmap.success_rate[flown], cmap="RdYlGn",
+                                norm=Normalize(0.5, 1.0), linewidths=0.6, alpha=0.8)
+            top.add_collection(rl)
+            fig.colorbar(rl, ax=top, label="PRM-RL edge success rate (agent's rollouts)",
+                         shrink=0.7)
+            top.plot([], [], color="tab:green", lw=1,
+                     label=f"PRM-RL edges: flown by the agent ({int(flown.sum())})")
     if path is not None:
+        kind = "PRM-RL" if local_planner == "rl" else "PRM-SL"
+        extra = (f", success {path.success_probability:.3f}" if local_planner == "rl" else "")
         top.plot(path.waypoints[:, 0], path.waypoints[:, 1], "-", color="tab:red", lw=2,
-                 label=f"path {path.length:.0f} m")
+                 label=f"{kind} path {path.length:.0f} m{extra}")
         top.plot(*path.waypoints[0, :2], "o", color="tab:green", ms=8,
                  label="start (take-off)" if finish else "start")
         top.plot(*path.waypoints[-1, :2], "*", color="tab:red", ms=14,
