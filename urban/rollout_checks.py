@@ -41,6 +41,7 @@ simulator checks its own band; between samples the deviation is the slack above)
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,11 +72,12 @@ def cable_fractions(r_quad: float, r_load: float, r_cable: float,
 
 @dataclass
 class CheckCounts:
-    """Work done: states checked, those that needed FCL, FCL collide calls."""
+    """Work done: states checked, those that needed FCL, FCL collide calls, seconds spent."""
 
     states: int = 0
     fcl_states: int = 0
     fcl_calls: int = 0
+    seconds: float = 0.0
 
 
 class SweptVehicleCheck:
@@ -137,6 +139,13 @@ class SweptVehicleCheck:
 
     def hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
         """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring)."""
+        t0 = time.perf_counter()
+        try:
+            return self._hits(states, cable)
+        finally:
+            self.counts.seconds += time.perf_counter() - t0
+
+    def _hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
         S, B = states.shape[:2]
         self.counts.states += B
         if B == 0:
