@@ -83,3 +83,15 @@ def test_overall_time_limit():
     res = Executive(time_limit=5.0).run(PointRobots(1), Straight(),
                                         [np.array([[0.0, 0.0], [0.0, 20.0]])])
     assert res.outcome.tolist() == [TIMEOUT] and np.isclose(res.time[0], 5.0, atol=0.11)
+
+
+def test_arrive_on_success_waits_for_the_simulator():
+    """With ``arrive_on_success`` the last waypoint counts only when the simulator reports
+    success (here: within 0.05 m), not when the robot is inside ``goal_radius``."""
+    path = np.array([[0.0, 0.0], [3.0, 0.0]])
+    plain = Executive(switch_radius=0.5, goal_radius=0.5).run(PointRobots(1), Straight(), [path])
+    strict = Executive(switch_radius=0.5, goal_radius=0.5, arrive_on_success=True).run(
+        PointRobots(1), Straight(), [path], record=True)
+    assert plain.outcome.tolist() == strict.outcome.tolist() == [REACHED]
+    assert plain.time[0] < strict.time[0]
+    assert np.linalg.norm(strict.traces[0][-1] - path[-1]) < 0.05
