@@ -83,10 +83,10 @@ def time_policy(policy, batch: int, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
-def thread_table(policy) -> list[tuple]:
+def thread_table(policy, default: int) -> list[tuple]:
+    """Per-call times of ``policy.act`` at ``default`` threads and at 1, idle and contended."""
     import torch
 
-    default = torch.get_num_threads()
     rows = []
     for contended in (False, True):
         stop = mp.Event()
@@ -147,18 +147,28 @@ def main() -> int:
           f"{default_threads} threads vs 1:")
     print("| other core | batch | default threads ms | 1 thread ms | ratio |")
     print("|---|---:|---:|---:|---:|")
-    for contended, batch, _, t_def, t_one in thread_table(policy):
+    for contended, batch, _, t_def, t_one in thread_table(policy, default_threads):
         print(f"| {'busy' if contended else 'idle'} | {batch} | {t_def * 1e3:.3f} | "
               f"{t_one * 1e3:.3f} | {t_def / t_one:.1f}x |", flush=True)
-    torch.set_num_threads(default_threads)
-    r = validate(world, policy, a, b, args.rollouts, args.seed)
-    one = results.get("net")
-    print(f"\nnet, {default_threads} torch threads: {r['seconds']:.1f} s, "
-          f"{r['edges_per_s']:.2f} edges/s, {r['steps_per_s']:,.0f} steps/s"
-          + (f"; 1 thread: {one['seconds']:.1f} s ({r['seconds'] / one['seconds']:.1f}x "
-             "faster with 1)" if one else ""))
-    if one is not None and not np.array_equal(one["ok"], r["ok"]):
-        print("WARNING: verdicts differ between thread counts")
+    # end to end, alternating the thread counts (the machine's load drifts): a small batch
+    # (the query's attach edges: 5 edges x 4 rollouts) and the whole set
+    print(f"\nedge validation with the network alone, best of 2 alternating runs, torch "
+          f"{default_threads} threads vs 1:")
+    print("| edges x rollouts | default threads s | 1 thread s | ratio |")
+    print("|---|---:|---:|---:|")
+    for m, n in ((5, 4), (len(a), args.rollouts)):
+        best = {default_threads: np.inf, 1: np.inf}
+        verdicts = {}
+        for _ in range(2):
+            for threads in (default_threads, 1):
+                torch.set_num_threads(threads)
+                r = validate(world, policy, a[:m], b[:m], n, args.seed)
+                best[threads] = min(best[threads], r["seconds"] + r["pool_s"])
+                verdicts[threads] = r["ok"]
+        print(f"| {m} x {n} | {best[default_threads]:.2f} | {best[1]:.2f} | "
+              f"{best[default_threads] / best[1]:.1f}x |", flush=True)
+        if not np.array_equal(verdicts[default_threads], verdicts[1]):
+            print("WARNING: verdicts differ between thread counts")
     torch.set_num_threads(1)
     return 0
 

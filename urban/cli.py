@@ -154,6 +154,10 @@ def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threshold", type=positive_float,
                         help="with rl: least success fraction that keeps an edge, in (0, 1] "
                         "(default 0.9)")
+    parser.add_argument("--objective", choices=("cost", "reliability"), default="cost",
+                        help="path the query picks: cost, the cheapest (PRM-SL: shortest; "
+                        "PRM-RL: fastest by mean flight time), or reliability, the highest "
+                        "product of edge success rates (ties by cost; default cost)")
     parser.add_argument("--rollout-seed", type=non_negative_int,
                         help="with rl: seed of the rollouts' noise and hand-over states "
                         "(default 0)")
@@ -239,7 +243,8 @@ def run_plan(args: argparse.Namespace) -> int:
               f"components, {rule} ({origin})", flush=True)
         t2 = time.perf_counter()
         try:
-            path = query(roadmap, planner, start, goal, smooth=args.smooth)
+            path = query(roadmap, planner, start, goal, smooth=args.smooth,
+                         objective=args.objective)
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "

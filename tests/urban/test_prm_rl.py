@@ -244,3 +244,20 @@ def test_executive_reports_a_collision(world, net):
     res = Executive(switch_radius=1.0, goal_radius=0.5, arrive_on_success=True).run(
         flight_simulator(world, 1), net, [path], None, keys=seed_keys(2, 1), finals=path[-1:])
     assert res.outcome[0] != REACHED
+
+
+def test_substeps_record_every_physics_step(net):
+    from urban.dynamics import step as physics_step
+    from urban.swingfree import SwingFreeSim, TaskConfig
+
+    sim = SwingFreeSim(3, task=TaskConfig(noisy=False), record_substeps=True)
+    rng = np.random.default_rng(0)
+    obs = sim.reset(np.zeros((3, 3)), rng.normal(0, 5, (3, 3)), rng)
+    before = sim.state.copy()
+    actions = net.act(obs)
+    sim.step(actions)
+    assert sim.substeps.shape == (11, 3, 15)
+    assert np.array_equal(sim.substeps[0], before) and np.array_equal(sim.substeps[-1], sim.state)
+    a = np.clip(actions, -1, 1) * sim.task.action_scale
+    again, _ = physics_step(before, a, sim.flown_params(), sim.task.physics_dt)
+    assert np.allclose(sim.substeps[1], again)

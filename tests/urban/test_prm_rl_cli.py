@@ -65,7 +65,8 @@ def test_rl_plan_writes_mission_roadmap_and_picture_then_fly_sim_flies_it(
     assert [it.kind.value for it in mission.items][0] == "takeoff"
     # the same roadmap is reused (no rollouts of roadmap edges), other mission formats
     code, text, err = _plan(capsys, small_scene, tmp_path, "--out", str(tmp_path / "m.kml"),
-                            "--roadmap", str(roadmap), "--no-smooth")
+                            "--roadmap", str(roadmap), "--no-smooth", "--objective",
+                            "reliability")
     assert code == 0 and "loaded from" in text, err
     # fly the mission
     telemetry, picture = tmp_path / "t.csv", tmp_path / "f.png"
