@@ -389,7 +389,8 @@ class SwingFreeSim:
         """Advance all robots one control period.
 
         Returns ``obs (B, obs_dim), reward (B,), success (B,), violation (B,), truncated
-        (B,)``. ``violation`` covers swings past the bound at any physics step, slack cables
+        (B,)``. With ``record_substeps``, ``substeps`` then holds the (substeps + 1, B, 15)
+        states of this step's physics steps, the starting state first. ``violation`` covers swings past the bound at any physics step, slack cables
         and (with band limits) the quadrotor over its ceiling or the load under its floor.
         """
         c = self.task
