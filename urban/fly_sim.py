@@ -81,6 +81,10 @@ def mission_route(world, mission) -> np.ndarray:
         if item.kind not in (ItemKind.TAKEOFF, ItemKind.WAYPOINT, ItemKind.HOLD):
             continue
         p = world.geo_to_enu(np.array([item.lat, item.lon, home.alt_amsl + item.alt]))
+        # a point on the scene's edge comes back from WGS84 a few nanometres outside it
+        near = np.clip(p, world.space.low, world.space.high)
+        if np.abs(near - p).max() < 1e-3:
+            p = near
         if not world.space.contains(p[None])[0]:
             raise InputError(f"mission item {i + 1} ({item.kind.value}) lies outside the scene "
                              f"{world.scene.name} or its altitude band; fly the mission in the "

@@ -18,12 +18,15 @@ validation) and :class:`cargo_prm.executive.Executive` (path following) both dri
   condition's Ornstein-Uhlenbeck gusts (0.75 m/s, 2 s), the nominal load, the 10-degree
   bound, the 25 s leg time-out.
 * Starts: a rollout from the mission's start (``origins``) starts at rest, as the executive
-  does there. Any other rollout starts at rest with probability ``rest_share`` (0.25) and
-  otherwise in motion, in a state drawn from a pool of **hand-over states**: the agent itself,
+  does there. Any other rollout starts in motion (at rest with probability ``rest_share``,
+  default 0: a roadmap node is never a path's first point), in a state drawn from a pool of
+  **hand-over states**: the agent itself,
   in the same noise, flies ``pool_size`` pass-through hops of 4-15 m (random directions as the
   training goals) from rest, and each state is taken at the control step the waypoint's
-  1 m radius is entered - what the executive hands over at a switch. The incoming direction is
-  uniform relative to the edge (any turn at a node), the pool is drawn from the seed alone.
+  1 m radius is entered - what the executive hands over at a switch, including where inside
+  the radius that happens (the rollout starts that far from the node: with the agent's climbing
+  arcs, a start up to 1 m higher matters next to a ceiling). The incoming direction is uniform
+  relative to the edge (any turn at a node), the pool is drawn from the seed alone.
 * Arrivals: pass-through (within ``pass_radius`` 1 m, speed at most 3 m/s, swing under the
   bound) except where the goal is a delivery point (``deliveries``, or the ``finals`` given to
   ``reset``): there at rest (0.5 m, 0.3 m/s, 3 degrees, held 1 s).
@@ -51,6 +54,8 @@ from urban.rollout_checks import SweptVehicleCheck
 from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
 
 POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool
+VERSION = 2  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
+# rules is rebuilt, not reused)
 
 
 class KeyedGenerator:
@@ -97,7 +102,8 @@ class RolloutConditions:
     Attributes:
         wind_max: steady wind's largest speed, m/s (drawn per flight).
         gust_std: gusts' stationary standard deviation, m/s (0: none).
-        rest_share: share of rollouts (not from the mission's start) that start at rest.
+        rest_share: share of rollouts (not from the mission's start) that start at rest (0: a
+            roadmap node is never a path's first point, the query's start is).
         pool_size: hand-over states flown for the moving starts.
         time_limit: leg time-out, s.
         noisy: sensor and actuation noise and wind (False: none of them).
@@ -105,7 +111,7 @@ class RolloutConditions:
 
     wind_max: float = 1.5
     gust_std: float = GUST_STD
-    rest_share: float = 0.25
+    rest_share: float = 0.0
     pool_size: int = 256
     time_limit: float = 25.0
     noisy: bool = True
@@ -128,8 +134,9 @@ class RolloutConditions:
 
 def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParams,
                     seed: int, hop: tuple[float, float] = POOL_HOP) -> np.ndarray:
-    """(pool_size, 15) states relative to the vehicle's position as ``policy`` hands them over at
-    a pass-through waypoint (module docstring), from seed ``seed`` alone. Hops that fail are
+    """(pool_size, 15) states as ``policy`` hands them over at a pass-through waypoint (module
+    docstring), the position relative to that waypoint (within its 1 m radius: where the
+    executive switches), from seed ``seed`` alone. Hops that fail are
     flown again with fresh waypoints (at most 20 rounds)."""
     task = replace(conditions.task(), pass_fraction=1.0, min_distance=hop[0],
                    max_distance=hop[1], dwell=0.0)
@@ -152,8 +159,9 @@ def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParam
             new = ok & ~done
             caught[new] = sim.state[new]
             done |= ok | bad | trunc
-        got = caught[np.isfinite(caught[:, 0])]
-        got[:, 0:3] = 0.0
+        found = np.isfinite(caught[:, 0])
+        got = caught[found]
+        got[:, 0:3] -= tasks.goals[found]  # where the switch happened, from the waypoint
         out = np.concatenate([out, got])
     if len(out) < n:
         raise InputError(f"the agent reached only {len(out)} of {n} pass-through hand-over "
@@ -403,7 +411,8 @@ class UrbanRollout(PolicyRollout):
         super().__init__(world.space, world.checker, self._make_sim, agent,
                          n_rollouts=c.n_rollouts, threshold=c.threshold,
                          max_distance=c.max_distance, seed=c.seed, max_batch=c.max_batch,
-                         name=f"{agent.name}|{self.conditions}", confidence=c.confidence,
+                         name=f"urban-rollout-v{VERSION}|{agent.name}|{self.conditions}",
+                         confidence=c.confidence,
                          check_states=False, progress=progress)
 
     @property

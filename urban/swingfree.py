@@ -390,7 +390,8 @@ class SwingFreeSim:
 
         Returns ``obs (B, obs_dim), reward (B,), success (B,), violation (B,), truncated
         (B,)``. With ``record_substeps``, ``substeps`` then holds the (substeps + 1, B, 15)
-        states of this step's physics steps, the starting state first. ``violation`` covers swings past the bound at any physics step, slack cables
+        states of this step's physics steps, the starting state first. ``violation`` covers
+        swings past the bound at any physics step, slack cables
         and (with band limits) the quadrotor over its ceiling or the load under its floor.
         """
         c = self.task

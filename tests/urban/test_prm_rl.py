@@ -175,12 +175,18 @@ def test_starts_and_arrivals(world, net):
     sim.reset(starts, goals, None, keys=edge_keys(0, starts[:1], goals[:1], n))
     moving = np.linalg.norm(sim.sim.state[:, 3:6], axis=1) > 1e-9
     assert not moving[: n // 2].any()  # from the mission's start: at rest
-    share = moving[n // 2:].mean()  # elsewhere: 75 % from the hand-over pool
-    assert 0.65 < share < 0.85
+    assert moving[n // 2:].all()  # elsewhere: from the hand-over pool
     assert not sim.sim.pass_through[: n // 2].any()  # to the delivery point: at rest
     assert sim.sim.pass_through[n // 2:].all()  # elsewhere pass-through
     speeds = np.linalg.norm(planner.pool[:, 3:6], axis=1)
     assert np.all(speeds <= 3.0 + 1e-6) and speeds.mean() > 0.5  # handed over in motion
+    offsets = np.linalg.norm(planner.pool[:, 0:3], axis=1)  # where inside the 1 m radius
+    assert offsets.max() <= 1.0 and offsets.mean() > 0.5
+    moved = np.linalg.norm(sim.positions()[n // 2:] - goal, axis=1)
+    assert moved.max() <= 1.0 and moved.mean() > 0.5  # starts where the switch would be
+    half = SlungLoadBatch(n, pool=planner.pool, conditions=RolloutConditions(rest_share=0.5))
+    half.reset(starts, goals, None, keys=edge_keys(0, starts[:1], goals[:1], n))
+    assert 0.4 < (np.linalg.norm(half.sim.state[:, 3:6], axis=1) > 1e-9).mean() < 0.6
 
 
 def test_select_keeps_the_remaining_flights_unchanged(world, net):
