@@ -20,12 +20,12 @@ validation) and :class:`cargo_prm.executive.Executive` (path following) both dri
 * Starts: a rollout from the mission's start (``origins``) starts at rest, as the executive
   does there. Any other rollout starts in motion (at rest with probability ``rest_share``,
   default 0: a roadmap node is never a path's first point), in a state drawn from a pool of
-  **hand-over states**: the agent itself,
-  in the same noise, flies ``pool_size`` pass-through hops of 4-15 m (random directions as the
-  training goals) from rest, and each state is taken at the control step the waypoint's
-  1 m radius is entered - what the executive hands over at a switch, including where inside
-  the radius that happens (the rollout starts that far from the node: with the agent's climbing
-  arcs, a start up to 1 m higher matters next to a ceiling). The incoming direction is uniform
+  **hand-over states**: the agent itself, in the same noise, flies ``pool_size`` pass-through
+  hops of 4-15 m (random directions as the training goals) from rest, and each state is taken
+  at the control step the waypoint's 1 m radius is entered - what the executive hands over at
+  a switch, including where inside the radius that happens (the rollout starts that far from
+  the node: with the agent's climbing arcs, a start up to 1 m higher matters next to a
+  ceiling). The incoming direction is uniform
   relative to the edge (any turn at a node), the pool is drawn from the seed alone.
 * Arrivals: pass-through (within ``pass_radius`` 1 m, speed at most 3 m/s, swing under the
   bound) except where the goal is a delivery point (``deliveries``, or the ``finals`` given to
