@@ -88,7 +88,10 @@ class ShardedPlanner:
     """A local planner whose ``connect`` shards the edges over ``executor``'s workers.
 
     Args:
-        planner: the planner that judges each shard (copied to the workers).
+        planner: the planner that judges each shard. A shallow copy of it (without its
+            ``progress`` callback) is made here and shipped to the workers once, so settings
+            changed on ``planner`` afterwards (e.g. a per-query start) do not reach them:
+            configure the planner before wrapping it.
         executor: :class:`SerialExecutor` or :class:`RayExecutor`.
         largest_shard: most edges per shard (default: the planner's ``batch_edges``, the
             edges one simulated batch holds).
