@@ -38,6 +38,7 @@ from urban.swingfree import OBS_DIM, SwingFreeSim, TaskConfig  # noqa: E402
 
 SELECTION_SEED = 12345  # checkpoint selection: in urban.seeds.SELECTION_SEEDS
 SHIELD_SEED = 5000  # shield distillation round r flies the tasks of seed SHIELD_SEED + r
+CHAINED_SEED = 6000  # chained-flight round r: tasks of seed CHAINED_SEED + 2 r, noise the next
 
 
 def training_seeds(args: argparse.Namespace) -> list[int]:
@@ -46,7 +47,8 @@ def training_seeds(args: argparse.Namespace) -> list[int]:
     return ([args.seed, args.seed + 1000]
             + [args.seed + 1001 + r for r in range(args.dagger)]
             + [args.seed + r + 1 for r in range(args.dagger)]
-            + [SHIELD_SEED + r for r in range(args.shield_rounds)])
+            + [SHIELD_SEED + r for r in range(args.shield_rounds)]
+            + [CHAINED_SEED + 2 * r + k for r in range(args.chained_rounds) for k in (0, 1)])
 
 
 def evaluate(act, n_tasks: int = 200, seed: int = SELECTION_SEED,
@@ -120,6 +122,27 @@ def build_parser() -> argparse.ArgumentParser:
                         help="extra loss weight of the states where the shield intervened")
     parser.add_argument("--shield-epochs", type=int, default=3)
     parser.add_argument("--shield-lr", type=float, default=1e-4)
+    parser.add_argument("--chained-rounds", type=int, default=3,
+                        help="after the shield distillation: rounds of it on the whole "
+                        "chained-flight task (urban.conditions.training_task), flown through "
+                        "the chained-flight wrapper (0: none)")
+    parser.add_argument("--chained-flights", type=int, default=1024)
+    parser.add_argument("--chained-epochs", type=int, default=3)
+    parser.add_argument("--carrot", type=float, default=15.0,
+                        help="m: the wrapper shows the network goals at most this far")
+    parser.add_argument("--carrot-speed-gain", type=float, default=0.0,
+                        help="s: the carrot comes this much closer per m/s towards it")
+    parser.add_argument("--pass-lead", type=float, default=0.0,
+                        help="a pass-through waypoint is shown this share of its hop farther")
+    parser.add_argument("--integral-gain", type=float, default=0.15,
+                        help="1/s: the wrapper's integral action near at-rest goals (0: none)")
+    parser.add_argument("--band-margin", type=float, default=0.25,
+                        help="m: the wrapper's band guard stops this far from a limit")
+    parser.add_argument("--condition-tasks", type=int, default=200,
+                        help="selection tasks per condition in the chained-flight evaluations")
+    parser.add_argument("--from-policy", type=Path, default=None,
+                        help="development: skip demonstrations, RL and the first shield "
+                        "distillation, start the chained-flight rounds from this policy")
     return parser
 
 
@@ -180,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             model = frozen_actor(TD3)("MlpPolicy", env, action_noise=noise, tau=0.01, **common)
     demo_info = None
-    if args.demos:
+    if args.demos and args.from_policy is None:
         from urban.demonstrations import collect_demonstrations
 
         def demonstrate(seed: int, student=None):
@@ -260,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
             argv if argv is not None else sys.argv[1:])
         meta = {"obs_dim": OBS_DIM, "act_dim": 3, "hidden": hidden, "activation": "relu",
                 "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
+                "chained": (wrapper_config(args).to_dict() if args.chained_rounds
+                            else None),
                 "steps": args.steps, "trained_steps": history[-1]["steps"], "finished": final,
                 "envs": args.envs, "command": command.strip(),
                 "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
@@ -278,12 +303,19 @@ def main(argv: list[str] | None = None) -> int:
         _plot_curve(history, Path(str(out) + "_curve.png"), args.algo.upper(), args.eval_tasks)
 
     Evaluate.save = staticmethod(save)
-    model.learn(total_timesteps=args.steps, callback=Evaluate())
-    if args.shield_rounds:
-        distill_shield(best, history, args, hidden)
+    if args.from_policy is None:
+        model.learn(total_timesteps=args.steps, callback=Evaluate())
+        if args.shield_rounds:
+            distill_shield(best, history, args, hidden)
+    else:  # development: start the chained-flight rounds from a trained policy
+        best["state"] = torch.load(Path(args.from_policy).with_suffix(".pt"),
+                                   map_location="cpu", weights_only=True)
+        best["row"] = {"steps": 0, "stage": "from-policy", "policy": str(args.from_policy)}
+        history.append(best["row"])
+    if args.chained_rounds:
+        chained_distill(best, history, args, hidden)
     save(final=True)
-    print(f"wrote {out.with_suffix('.pt')} (best at {best['row']['steps']} steps: "
-          f"{best['row']['success']:.1%} success)")
+    print(f"wrote {out.with_suffix('.pt')} (selected at {best['row']['steps']} steps)")
     return 0
 
 
@@ -329,6 +361,90 @@ def distill_shield(best: dict, history: list[dict], args, hidden: list[int]) -> 
                "train_success": sets[-1].success_rate, **stats,
                "shield_interventions": float(sets[-1].intervened.mean()),
                "flown_violations": sets[-1].violations}
+        history.append(row)
+        print(json.dumps(row), flush=True)
+    best.update(state={k: v.clone() for k, v in actor.state_dict().items()}, row=history[-1])
+
+
+def wrapper_config(args):
+    """The chained-flight wrapper (:mod:`urban.chained`) the run trains and ships with."""
+    from urban.chained import ChainedConfig
+
+    return ChainedConfig(carrot=args.carrot, carrot_speed_gain=args.carrot_speed_gain,
+                         pass_lead=args.pass_lead,
+                         integral_gain=args.integral_gain, band_margin=args.band_margin)
+
+
+def evaluate_conditions(policy, n_tasks: int, kind: str = "selection") -> dict[str, dict]:
+    """``policy`` (its wrapper included, no shield) on ``n_tasks`` tasks of every condition's
+    ``kind`` seed (:mod:`urban.seeds`): success, violations (band crossings included),
+    time-outs, largest and residual swing (degrees), mean time (s)."""
+    from urban.conditions import CONDITIONS, condition_task
+    from urban.dynamics import QuadLoadParams
+    from urban.evaluation import condition_tasks, fly
+    from urban.seeds import condition_seed
+
+    params, out = QuadLoadParams(), {}
+    for index, name in enumerate(CONDITIONS):
+        task = condition_task(name)
+        seed = condition_seed(index, kind)
+        row = fly(policy, condition_tasks(n_tasks, task, params, seed), seed + 1, task,
+                  params).row(None)
+        out[name] = {k: row[k] for k in ("success", "violations", "band_violations",
+                                          "timeouts", "max_swing_deg", "residual_swing_deg",
+                                          "time_to_goal_s")}
+    return out
+
+
+def chained_distill(best: dict, history: list[dict], args, hidden: list[int]) -> None:
+    """Shield distillation on the whole chained-flight task: each round the policy, inside its
+    chained-flight wrapper (``wrapper_config``), flies ``--chained-flights`` tasks of
+    :func:`urban.conditions.training_task` alone; the swing shield labels what the network
+    should have commanded on what the wrapper showed it, and the network regresses onto all
+    rounds' labels (weighted as in :func:`distill_shield`). Each round is evaluated on every
+    condition's selection seeds (``--condition-tasks`` each); the last round is kept."""
+    import torch
+
+    from urban.chained import ChainedFlight
+    from urban.conditions import training_task
+    from urban.demonstrations import collect_shield_corrections
+    from urban.policy import TorchPolicy, build_actor
+
+    actor = build_actor(OBS_DIM, 3, hidden)
+    actor.load_state_dict(best["state"])
+    policy = TorchPolicy(actor, {"obs_dim": OBS_DIM}, wrapper=ChainedFlight(wrapper_config(args)))
+    optimizer = torch.optim.Adam(actor.parameters(), lr=args.shield_lr)
+    generator = torch.Generator().manual_seed(1)
+    task = training_task()
+    sets, steps = [], history[-1]["steps"]
+    before = evaluate_conditions(policy, args.condition_tasks)
+    history.append({"steps": steps, "stage": "chained", "round": 0, "conditions": before})
+    print(json.dumps(history[-1]), flush=True)
+    for r in range(args.chained_rounds):
+        t0 = time.time()
+        sets.append(collect_shield_corrections(policy, args.chained_flights, task,
+                                               seed=CHAINED_SEED + 2 * r, full_tasks=True))
+        steps += len(sets[-1].obs)
+        obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
+        label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),
+                                dtype=torch.float32)
+        weight = torch.as_tensor(1.0 + args.shield_weight * np.concatenate(
+            [c.intervened for c in sets]), dtype=torch.float32)
+        actor.train()
+        for _ in range(args.chained_epochs):
+            order = torch.randperm(len(obs), generator=generator)
+            for start in range(0, len(obs), 256):
+                idx = order[start:start + 256]
+                loss = (weight[idx] * ((actor(obs[idx]) - label[idx]) ** 2).sum(1)).mean()
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+        actor.eval()
+        row = {"steps": steps, "minutes": (time.time() - t0) / 60, "stage": "chained",
+               "round": r + 1, "train_success": sets[-1].success_rate,
+               "shield_interventions": float(sets[-1].intervened.mean()),
+               "flown_violations": sets[-1].violations,
+               "conditions": evaluate_conditions(policy, args.condition_tasks)}
         history.append(row)
         print(json.dumps(row), flush=True)
     best.update(state={k: v.clone() for k, v in actor.state_dict().items()}, row=history[-1])
@@ -390,10 +506,16 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
     from cargo_prm.plotting import pyplot, save_png
 
     plt = pyplot()
-    steps = [h["steps"] for h in history]
+    rows = [h for h in history if "success" in h]
+    steps = [h["steps"] for h in rows]
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
-    ax.plot(steps, [h["success"] for h in history], "-o", label=f"eval success ({tasks} tasks)")
-    ax.plot(steps, [h["train_success"] for h in history], "-", label="training episodes")
+    ax.plot(steps, [h["success"] for h in rows], "-o", label=f"eval success ({tasks} tasks)")
+    ax.plot(steps, [h["train_success"] for h in rows], "-", label="training episodes")
+    chained = [h for h in history if h.get("stage") == "chained"]
+    if chained:
+        ax.plot([h["steps"] for h in chained],
+                [min(c["success"] for c in h["conditions"].values()) for h in chained], "-^",
+                label="chained rounds: worst condition's success (selection)")
     shield = [h["steps"] for h in history if h.get("stage") == "shield"]
     if shield:
         ax.axvline(shield[0], color="k", ls=":", lw=0.8, label="shield distillation rounds")
@@ -401,7 +523,7 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1.02)
     ax.set_title(f"{algo} swing-free policy: learning curve")
-    times = [(h["steps"], h["mean_time"]) for h in history if h.get("mean_time") is not None]
+    times = [(h["steps"], h["mean_time"]) for h in rows if h.get("mean_time") is not None]
     lines, labels = ax.get_legend_handles_labels()
     if times:
         right = ax.twinx()

@@ -106,28 +106,51 @@ class ShieldCorrections:
 
 
 def collect_shield_corrections(policy, tasks: int, task: TaskConfig, seed: int,
-                               params=None) -> ShieldCorrections:
+                               params=None, full_tasks: bool = False) -> ShieldCorrections:
     """DAgger with the swing shield as the expert: ``policy`` (``act(obs) -> actions``) flies
     ``tasks`` random flights alone (one episode each, ending as ``task`` says); every state it
     visits is labelled with the action of :class:`urban.shield.SwingShield` around it, which
-    is the policy's own action except where the shield's forecast sees the bound coming."""
+    is the policy's own action except where the shield's forecast sees the bound coming.
+
+    With ``full_tasks`` the flights are drawn from the whole of ``task``'s distribution
+    (:func:`urban.evaluation.condition_tasks`: moving starts, a quarter of them from waypoint
+    switches, pass-through goals, band limits, loads and cables), else rest-to-rest goals. A
+    policy with a chained-flight wrapper (``policy.wrapper``, :mod:`urban.chained`) is flown
+    whole; ``obs`` then holds what the wrapper shows its network (the first
+    ``policy.meta['obs_dim']`` entries) and ``label`` the shield's action around the network
+    there, before the wrapper's band guard."""
     from urban.dynamics import QuadLoadParams
+    from urban.evaluation import condition_tasks
     from urban.shield import SwingShield
 
     params = params or QuadLoadParams()
-    shield = SwingShield(policy, params, task)
+    wrapper = getattr(policy, "wrapper", None)
+    network = policy if wrapper is None else _Network(policy)
+    shield = SwingShield(network, params, task)
     sim = SwingFreeSim(tasks, params, task)
-    rng = np.random.default_rng(seed)
-    obs = sim.reset(np.zeros((tasks, 3)), sim.random_goals(tasks, rng), rng)
+    if full_tasks:
+        drawn = condition_tasks(tasks, task, params, seed, switch_share=0.25)
+        rng = np.random.default_rng(seed + 1)
+        obs = sim.reset(np.zeros((tasks, 3)), drawn.goals, rng, tasks=drawn)
+    else:
+        rng = np.random.default_rng(seed)
+        obs = sim.reset(np.zeros((tasks, 3)), sim.random_goals(tasks, rng), rng)
+    if wrapper is not None:
+        wrapper.reset()
+    width = int(getattr(policy, "meta", {}).get("obs_dim", obs.shape[1]))
     done = np.zeros(tasks, dtype=bool)
     reached = np.zeros(tasks, dtype=bool)
     bad = np.zeros(tasks, dtype=bool)
     rows: dict[str, list] = {"obs": [], "label": [], "intervened": []}
     while not done.all():
-        label = shield.act(obs)
+        shown = obs if wrapper is None else wrapper.observe(obs)
+        # the shield forecasts from the measured state (the shown goal does not enter it)
+        label = shield.act(shown)
         flown = shield.last_policy_actions.copy()  # what the policy alone flies
+        if wrapper is not None:
+            flown = wrapper.guard(obs, flown)
         live = ~done
-        rows["obs"].append(obs[live])
+        rows["obs"].append(shown[live, :width])
         rows["label"].append(label[live])
         rows["intervened"].append(shield.last_interventions[live])
         flown[done] = 0.0
@@ -138,3 +161,13 @@ def collect_shield_corrections(policy, tasks: int, task: TaskConfig, seed: int,
     arrays = {k: np.concatenate(v) for k, v in rows.items()}
     return ShieldCorrections(**arrays, success_rate=float(reached.mean()),
                              violations=int(bad.sum()))
+
+
+class _Network:
+    """A wrapped :class:`urban.policy.TorchPolicy`'s network alone, on the shown observation."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy.network_act(obs)

@@ -14,6 +14,7 @@ import numpy as np
 
 from cargo_prm.errors import InputError
 from cargo_prm.torch_policy import build_actor as build_actor  # re-exported
+from urban.chained import ChainedConfig, ChainedFlight
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 DEFAULT_POLICY = POLICY_DIR / "swingfree_td3bc"
@@ -22,13 +23,16 @@ DEFAULT_POLICY = POLICY_DIR / "swingfree_td3bc"
 class TorchPolicy:
     """Batched deterministic actor: ``act(obs (B, k)) -> actions (B, m)`` in [-1, 1]."""
 
-    def __init__(self, actor, meta: dict, name: str = "rl"):
+    def __init__(self, actor, meta: dict, name: str = "rl", wrapper: ChainedFlight | None = None):
         import torch
 
         self.actor = actor.eval()
         self.meta = meta
         self.name = name
         self._torch = torch
+        if wrapper is None and meta.get("chained") is not None:
+            wrapper = ChainedFlight(ChainedConfig.from_dict(meta["chained"]))
+        self.wrapper = wrapper  # the chained-flight wrapper (urban.chained), if the card has one
 
     @classmethod
     def load(cls, stem: str | Path = DEFAULT_POLICY) -> TorchPolicy:
@@ -46,13 +50,21 @@ class TorchPolicy:
                                 [int(h) for h in meta["hidden"]])
             state = torch.load(weights, map_location="cpu", weights_only=True)
             actor.load_state_dict(state)
+            policy = cls(actor, meta)
         except (OSError, ValueError, KeyError, TypeError, RuntimeError, EOFError,
                 pickle.UnpicklingError) as exc:
             raise InputError(f"policy {stem} is unreadable ({exc.__class__.__name__}); "
                              "retrain it with tools/train_swingfree.py") from None
-        return cls(actor, meta)
+        return policy
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.wrapper is None:
+            return self.network_act(obs)
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float32))
+        return self.wrapper.guard(obs, self.network_act(self.wrapper.observe(obs)))
+
+    def network_act(self, obs: np.ndarray) -> np.ndarray:
+        """The network alone on (B, k) observations as the wrapper shows them."""
         with self._torch.no_grad():
             # A policy trained on a shorter observation reads its leading entries.
             width = int(self.meta.get("obs_dim", np.shape(obs)[-1]))
@@ -60,7 +72,8 @@ class TorchPolicy:
             return self.actor(x).numpy().astype(float)
 
     def reset(self, index=None) -> None:
-        pass
+        if self.wrapper is not None:
+            self.wrapper.reset(index)
 
 
 def export_sb3_actor(model, hidden: list[int]):

@@ -1,6 +1,6 @@
 """tools/train_swingfree.py end to end at toy size: demonstrations, cloning, DAgger, replay
-seeding, SB3 updates, shield distillation, evaluation and the written policy files (which the
-loader accepts)."""
+seeding, SB3 updates, shield distillation, chained-flight distillation through the wrapper,
+evaluation and the written policy files (which the loader accepts, wrapper included)."""
 
 import json
 import runpy
@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from urban.chained import ChainedConfig
+from urban.conditions import CONDITIONS
 from urban.policy import TorchPolicy
 from urban.swingfree import OBS_DIM
 
@@ -20,6 +22,7 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     argv = ["--algo", "td3bc", "--steps", "400", "--eval-every", "200", "--envs", "4",
             "--demos", "8", "--dagger", "1", "--bc-epochs", "2", "--freeze-actor", "200",
             "--hidden", "16,16", "--shield-rounds", "2", "--shield-flights", "6",
+            "--chained-rounds", "1", "--chained-flights", "6", "--condition-tasks", "4",
             "--out", str(out)]
     monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
     train = runpy.run_path(str(SCRIPT))["main"]
@@ -31,11 +34,17 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     assert [row["steps"] for row in meta["history"]][0] == 0  # the cloned policy is evaluated
     shield = [row for row in meta["history"] if row.get("stage") == "shield"]
     assert len(shield) == 2 and shield[1]["steps"] > shield[0]["steps"] > 400
-    assert meta["selected"] == shield[-1]  # the distilled policy is the one written
+    chained = [row for row in meta["history"] if row.get("stage") == "chained"]
+    assert [row["round"] for row in chained] == [0, 1]  # before the rounds, then each round
+    assert chained[1]["steps"] > chained[0]["steps"] == shield[-1]["steps"]
+    assert set(chained[1]["conditions"]) == set(CONDITIONS)
+    assert meta["selected"] == chained[-1]  # the distilled policy is the one written
+    assert ChainedConfig.from_dict(meta["chained"]) == ChainedConfig(carrot=15.0)
     state = __import__("torch").load(out.with_suffix(".pt"), weights_only=True)
     assert set(state) == {"0.weight", "0.bias", "2.weight", "2.bias", "4.weight", "4.bias"}
     assert meta["command"].startswith("python tools/train_swingfree.py --algo td3bc")
     assert Path(str(out) + "_curve.png").read_bytes()[:4] == b"\x89PNG"
     policy = TorchPolicy.load(out)
+    assert policy.wrapper is not None and policy.wrapper.config.carrot == 15.0
     actions = policy.act(np.zeros((5, OBS_DIM), dtype=np.float32))
     assert actions.shape == (5, 3) and np.all(np.abs(actions) <= 1.0)
