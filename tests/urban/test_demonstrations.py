@@ -34,3 +34,27 @@ def test_student_flies_and_the_expert_labels_its_states():
     assert np.abs(demos.label).max() > 0.1  # the expert would have flown
     flat = demos.flat()
     assert len(flat["obs"]) == demos.transitions and demos.success_rate == 0.0
+
+
+def test_shield_corrections_on_the_chained_task_through_the_wrapper():
+    """Chained-flight distillation data: the whole task distribution is flown (moving starts,
+    long hops), the network's inputs are what the wrapper showed it (goals no farther than its
+    carrot, the first 15 entries), and the labels are the shield's actions in range."""
+    from urban.chained import ChainedConfig, ChainedFlight
+    from urban.conditions import training_task
+    from urban.demonstrations import collect_shield_corrections
+    from urban.policy import TorchPolicy
+    from urban.swingfree import POS_SCALE
+
+    network = TorchPolicy.load()
+    policy = TorchPolicy(network.actor, network.meta,
+                         wrapper=ChainedFlight(ChainedConfig(carrot=15.0)))
+    # (switch states need the time to reach their 5-20 m waypoints: 15 s, not less)
+    task = replace(training_task(), time_limit=15.0)
+    data = collect_shield_corrections(policy, 8, task, seed=7, full_tasks=True)
+    assert data.obs.shape[1] == OBS_DIM and len(data.obs) == len(data.label) > 8
+    assert np.linalg.norm(data.obs[:, :3], axis=1).max() * POS_SCALE <= 15.0 + 1e-3
+    first = data.obs[:8]  # the first step of every flight: some start in motion
+    assert np.linalg.norm(first[:, 3:6], axis=1).max() > 0.05
+    assert np.all(np.abs(data.label) <= 1.0)
+    assert data.intervened.dtype == bool

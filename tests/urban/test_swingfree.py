@@ -95,6 +95,32 @@ def test_policy_export_round_trip_without_pickle(tmp_path):
         TorchPolicy.load(tmp_path / "missing")
 
 
+def test_policy_card_brings_its_chained_flight_wrapper_and_a_bad_one_is_refused(tmp_path):
+    import json
+
+    import torch
+
+    from urban.chained import ChainedConfig
+    from urban.policy import TorchPolicy, build_actor
+
+    actor = build_actor(OBS_DIM, 3, [8])
+    torch.save(actor.state_dict(), tmp_path / "p.pt")
+    meta = {"obs_dim": OBS_DIM, "act_dim": 3, "hidden": [8],
+            "chained": ChainedConfig(carrot=12.0).to_dict()}
+    (tmp_path / "p.json").write_text(json.dumps(meta))
+    policy = TorchPolicy.load(tmp_path / "p")
+    assert policy.wrapper.config == ChainedConfig(carrot=12.0)
+    far = np.zeros((1, OBS_DIM), dtype=np.float32)
+    far[0, 0] = 4.0  # 40 m ahead: the network is shown the carrot, 12 m ahead
+    shown = far.copy()
+    shown[0, 0] = 1.2
+    assert np.allclose(policy.act(far), TorchPolicy(actor, {}).act(shown), atol=1e-6)
+    meta["chained"] = {"carot": 3.0}
+    (tmp_path / "p.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="unreadable"):
+        TorchPolicy.load(tmp_path / "p")
+
+
 def test_observation_carries_the_achieved_acceleration_and_old_policies_read_their_part():
     from urban.dynamics import ACC
     from urban.policy import TorchPolicy, build_actor
