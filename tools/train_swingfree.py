@@ -11,8 +11,12 @@ TD3 actor, 4 DAgger rounds (the policy flies, the tracker labels), the flown tra
 the replay buffer, then TD3+BC on the live environments (actor frozen for the first 30,000
 steps while the critic learns), then two rounds of distilling the swing shield
 (:mod:`urban.shield`) into the selected policy: each round it flies 2,048 tasks alone, the
-shield labels what it would have flown, the actor regresses onto that. ``--demos 0 --algo
-sac`` learns from scratch.
+shield labels what it would have flown, the actor regresses onto that; then three rounds of
+the same on the whole chained-flight task (``urban.conditions.training_task()``: 1,024 flights
+per round, flown inside the chained-flight wrapper of :mod:`urban.chained`, whose settings the
+policy's JSON carries), each evaluated on every condition's selection seeds. ``--demos 0
+--algo sac`` learns from scratch; ``--from-policy STEM`` (development) starts the chained-flight
+rounds from a trained policy instead of running the earlier stages.
 
 Trains on the batched ``SwingFreeVecEnv`` (sensor and actuation noise, steady wind), evaluates
 the deterministic policy on 200 fixed tasks every ``--eval-every`` steps, keeps the best, and

@@ -18,13 +18,16 @@ forecast stays under the threshold. So the recursive argument does not hold, and
 bound is the 2.5-degree margin between threshold and bound.
 
 Measured (``cargo-prm urban eval-controller --condition all --controller rl``, 1,000
-report-seed tasks per condition, ``stats()``): over the seven conditions the shielded policy
-had no swing-bound violation in 7,000 flights, and the shield replaced 0.03-0.06% of the
-commands in the rest-start conditions, 5.1% with moving starts and 17.9% on 15-60 m hops; in
-74-91% of the replaced steps none of its blends was forecast under the threshold, and in 69-85%
-not even the recovery command's forecast was: there the bound was kept by the margin alone.
-It does not know the altitude band either (the ``near-limits`` condition's ceiling and floor
-crossings pass through it).
+report-seed tasks per condition, ``stats()``), around the policy retrained for chained flight:
+over the seven conditions no swing-bound violation in 7,000 flights; the shield replaced 692
+of 2.96 million commands (0.33% from moving starts, at most 0.01% elsewhere); in 75-100% of
+the replaced steps (per condition) none of its blends was forecast under the threshold, and in
+most not even the recovery command's forecast was (95% of the 634 from moving starts): there
+the bound was kept by the margin alone. (Around the previous policy, trained from rest only:
+5.1% of the commands replaced from moving starts, 17.9% on 15-60 m hops, 74-91% of them with
+no blend under the threshold.)
+It does not know the altitude band either: the policy's chained-flight wrapper
+(:mod:`urban.chained`) guards it, the shield does not.
 
 The recovery law (:func:`recovery_command`) is pure swing damping: the quadrotor accelerates
 after a load that swings away from it (a crane operator's move) and gravity restores the
