@@ -519,6 +519,7 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
     if chained:
         ax.plot([h["steps"] for h in chained],
                 [min(c["success"] for c in h["conditions"].values()) for h in chained], "-^",
+                color="tab:red",
                 label="chained rounds: worst condition's success (selection)")
     shield = [h["steps"] for h in history if h.get("stage") == "shield"]
     if shield:
