@@ -120,7 +120,13 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
         from urban.shield import SwingShield
         from urban.swingfree import TaskConfig
 
-        vehicle.policy = SwingShield(TorchPolicy.load(), vehicle.params,
+        policy = TorchPolicy.load()
+        if policy.wrapper is not None:  # its integral action runs at the guidance rate
+            from dataclasses import replace
+
+            policy.wrapper.config = replace(policy.wrapper.config,
+                                            control_dt=vehicle.guidance_dt)
+        vehicle.policy = SwingShield(policy, vehicle.params,
                                      TaskConfig(action_scale=vehicle.action_scale,
                                                 control_dt=vehicle.guidance_dt))
     config = SitlConfig(home=home, speedup=speedup, failsafe=failsafe,
