@@ -423,6 +423,8 @@ class UrbanRollout(PolicyRollout):
         return self._pool
 
     def _make_sim(self, batch: int) -> SlungLoadBatch:
+        if hasattr(self.policy, "reset"):  # a new set of flights: the agent's per-flight state
+            self.policy.reset()  # (its chained-flight wrapper's integral) starts afresh
         return SlungLoadBatch(batch, self.check, self.params, self.conditions, self.pool,
                               self.origins, self.deliveries)
 
