@@ -11,6 +11,14 @@ with probability at most ``1 - c``, whatever the edge. With N rollouts, k succes
 ``lower(k, N) = BetaInv(1 - c; k, N - k + 1)``; e.g. N = 30, c = 0.95 keeps an edge for 29/30
 or 30/30 successes at threshold 0.85 (bounds 0.851, 0.905) and refuses it for 28/30 (0.803).
 
+Probe first. Refusing an edge needs only ``n - need + 1`` failures (``need`` = fewest successes
+the rule keeps), so every edge first runs that many of its rollouts (its probe); edges whose
+probe failed entirely are refused there, the others run their remaining rollouts. With keyed
+noise a rollout's outcome depends on its key alone, so the verdicts and the kept edges' costs
+are those of running all N at once; refused edges (whose ``success_rate`` is only a lower
+bound anyway) cost a few rollouts instead of N. Candidate edges that the agent cannot fly at all
+(through a wall) are the bulk of a dense roadmap's candidates, so this is most of the saving.
+
 Noise per edge. A simulator that declares ``keyed_noise = True`` takes per-robot noise keys
 (:func:`cargo_prm.keyed_noise.edge_keys`: from the seed, the edge's end points and the rollout's
 number), so an edge's verdict does not depend on which other edges share its batch. Other
@@ -88,6 +96,8 @@ class PolicyRollout:
         confidence: None for the bare fraction rule, else the level of the lower bound.
         check_states: also test every rollout position with ``checker.points_free``.
         progress: called as ``progress(edges_done, edges_in_call)`` after each chunk.
+        probe: run each edge's probe rollouts first (see the module docstring; keyed-noise
+            simulators only, the verdicts are the same either way).
 
     Cost of an edge: mean flight time (s) of its successful rollouts. An edge's rollouts stop
     once it has more failures than the rule allows; ``success_rate`` of such a refused edge
@@ -100,7 +110,8 @@ class PolicyRollout:
                  n_rollouts: int = 20, threshold: float = 0.9, max_distance: float = 15.0,
                  seed: int = 0, max_batch: int = 4096, name: str = "policy",
                  confidence: float | None = None, check_states: bool = True,
-                 progress: Callable[[int, int], None] | None = None) -> None:
+                 progress: Callable[[int, int], None] | None = None,
+                 probe: bool = True) -> None:
         self.space, self.checker = space, checker
         self.make_simulator, self.policy = make_simulator, policy
         self.n_rollouts, self.threshold = int(n_rollouts), float(threshold)
@@ -110,6 +121,8 @@ class PolicyRollout:
         self.check_states = bool(check_states)
         self.progress = progress
         self.rollout_steps = 0  # robot-steps simulated so far (for throughput figures)
+        self._keyed: bool | None = None  # the simulator takes per-robot noise keys
+        self.probe = bool(probe)
 
     def fingerprint(self) -> str:
         rule = "" if self.confidence is None else f",lcb{self.confidence}"
@@ -159,11 +172,36 @@ class PolicyRollout:
 
     def _roll(self, a: np.ndarray, b: np.ndarray, salt: int) -> tuple[np.ndarray, np.ndarray]:
         n = self.n_rollouts
+        need = self.min_successes()
+        probe = n - need + 1  # this many failures refuse an edge
+        if self._keyed is None:
+            self._keyed = bool(getattr(self.make_simulator(1), "keyed_noise", False))
+        if not (self.probe and self._keyed and 0 < probe < n):
+            return self._roll_rollouts(a, b, salt, np.arange(n), np.zeros(len(a), np.int64))
+        wins, total_t = self._roll_rollouts(a, b, salt, np.arange(probe),
+                                            np.zeros(len(a), np.int64), totals=True)
+        alive = np.flatnonzero(wins > 0)  # a probe with no success refuses its edge
+        if alive.size:
+            more, more_t = self._roll_rollouts(a[alive], b[alive], salt, np.arange(probe, n),
+                                               probe - wins[alive], totals=True)
+            wins[alive] += more
+            total_t[alive] += more_t
+        cost = np.where(wins > 0, total_t / np.maximum(wins, 1), np.inf)
+        return wins, cost
+
+    def _roll_rollouts(self, a: np.ndarray, b: np.ndarray, salt: int, which: np.ndarray,
+                       failed: np.ndarray, totals: bool = False
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Run rollouts number ``which`` of every edge a[i] -> b[i] that already has
+        ``failed[i]`` failures; returns successes per edge and their mean time (or, with
+        ``totals``, their summed time)."""
+        n = len(which)
         starts, goals = np.repeat(a, n, axis=0), np.repeat(b, n, axis=0)
         total = len(starts)
         sim = self.make_simulator(total)
         if getattr(sim, "keyed_noise", False):
-            obs = sim.reset(starts, goals, None, keys=edge_keys(self.seed, a, b, n))
+            keys = edge_keys(self.seed, a, b, self.n_rollouts).reshape(len(a), -1)[:, which]
+            obs = sim.reset(starts, goals, None, keys=keys.reshape(-1))
         else:
             obs = sim.reset(starts, goals, np.random.default_rng([self.seed, salt, len(a)]))
         can_drop = hasattr(sim, "select")
@@ -171,7 +209,7 @@ class PolicyRollout:
         # an edge is decided as soon as it has more failures than acceptance allows: its
         # other rollouts stop (their outcome cannot change the verdict)
         need = self.min_successes()
-        failures = np.zeros(len(a), dtype=np.int64)
+        failures = np.asarray(failed, dtype=np.int64).copy()
         alive = np.arange(total)  # robot of each batch row
         finished = np.zeros(total, dtype=bool)
         success = np.zeros(total, dtype=bool)
@@ -192,7 +230,7 @@ class PolicyRollout:
             lost = end & ~win
             if lost.any():
                 np.add.at(failures, edge_of[alive[lost]], 1)
-                hopeless = failures > n - need
+                hopeless = failures > self.n_rollouts - need
                 if hopeless.any():
                     cut = hopeless[edge_of[alive]] & ~finished[alive]
                     finished[alive[cut]] = True
@@ -206,5 +244,7 @@ class PolicyRollout:
         per_edge = success.reshape(len(a), n)
         wins = per_edge.sum(axis=1)
         total_t = np.where(per_edge, t_end.reshape(len(a), n), 0.0).sum(axis=1)
+        if totals:
+            return wins, total_t
         cost = np.where(wins > 0, total_t / np.maximum(wins, 1), np.inf)
         return wins, cost

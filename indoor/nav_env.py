@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cargo_prm.vec_env import BatchedVecEnvMixin
 from indoor.diffdrive import DiffDriveParams, LidarConfig
-from indoor.nav_sim import DiffDriveSim, NavTask
+from indoor.nav_sim import DiffDriveSim, Handover, NavTask
 from indoor.occupancy import OccupancyMap
 from indoor.training_maps import TaskSampler, training_map
 
@@ -42,18 +42,21 @@ class DiffDriveNavEnv(gym.Env):
 
     ``reset(options=...)`` may fix ``start``, ``goal`` (m), ``heading`` (rad), ``map`` (index)
     and a noise ``key`` (uint64: the robot's noise then comes from the key, exactly as in a
-    batched PRM-RL rollout with that key).
+    batched PRM-RL rollout with that key; with ``handover`` set, a keyed reset also starts the
+    robot in that key's handover state of the edge start -> goal, as the rollout does).
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, maps: list[OccupancyMap] | None = None,
                  robot: DiffDriveParams | None = None, lidar: LidarConfig | None = None,
-                 task: NavTask | None = None, max_distance: float = 10.0) -> None:
+                 task: NavTask | None = None, max_distance: float = 10.0,
+                 handover: Handover | None = None) -> None:
         maps = maps if maps is not None else default_training_maps(range(8))
         self.render_mode = None
         robot = robot or DiffDriveParams()
-        self.sim = DiffDriveSim(maps, 1, robot, lidar or LidarConfig(), task or NavTask())
+        self.sim = DiffDriveSim(maps, 1, robot, lidar or LidarConfig(), task or NavTask(),
+                                handover)
         self.sampler = TaskSampler(maps, clearance=robot.radius + 0.15,
                                    max_distance=max_distance)
         self.observation_space = obs_space(self.sim.lidar.n_beams)

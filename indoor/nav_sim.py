@@ -40,6 +40,36 @@ from indoor.sensing_kernels import capsules_hit, lidar
 
 GOAL_SCALE = 10.0  # m, distance normalisation of the observation
 HEADING_COUNTER = 1 << 40  # keyed-noise counter reserved for the initial heading
+HANDOVER_COUNTER = HEADING_COUNTER + 1  # ... and for the handover state's draws
+
+
+@dataclass(frozen=True)
+class Handover:
+    """The state in which the executive hands a robot the edge a -> b of a path, as a
+    distribution (PRM-RL edge rollouts start from it instead of exactly at a).
+
+    The executive switches to the next waypoint once the robot is within ``switch_radius`` of
+    the current one, so the robot starts the edge a -> b while still approaching a: it comes
+    from a direction within ``max_turn`` of the edge's own bearing (the path turns by at most
+    that much at a), short of a by a distance uniform in [0, ``switch_radius``) along that
+    direction, heading along it up to a normal error of ``heading_sigma``, and driving at a
+    speed uniform in [0, v_max] with a turn rate uniform in +-omega_max (what the
+    observation's last-command entries show). A start whose disc would overlap an occupied
+    cell on the way from it to a is moved onto a itself.
+
+    Conditions: a path that turns by more than ``max_turn`` at a waypoint hands over states the
+    rollouts did not cover (the README reports how often the evaluated paths do), and the
+    first leg of a path starts from the robot's own pose, not from this distribution.
+
+    Attributes:
+        switch_radius: the executive's switching distance, m.
+        max_turn: largest turn of the path at a waypoint covered, rad.
+        heading_sigma: standard deviation of the heading about the approach direction, rad.
+    """
+
+    switch_radius: float = 0.5
+    max_turn: float = 2 * math.pi / 3
+    heading_sigma: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -114,6 +144,7 @@ class DiffDriveSim:
     robot: DiffDriveParams = field(default_factory=DiffDriveParams)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     task: NavTask = field(default_factory=NavTask)
+    handover: Handover | None = None
     keyed_noise: ClassVar[bool] = True  # reset(..., keys=) draws noise per robot key
 
     def __post_init__(self) -> None:
@@ -157,9 +188,10 @@ class DiffDriveSim:
         Args:
             rng: noise source (training, evaluation); ignored when ``keys`` are given.
             keys: (B,) uint64 per-robot noise keys (resets the whole batch; PRM-RL rollouts).
+                With ``handover`` set, keyed resets start each robot in a :class:`Handover`
+                state of the edge ``starts -> goals`` (positions, headings, last commands).
             headings: (n,) initial headings, rad; default uniform in [-pi, pi) from the noise
-                source (harsher than the executive, which switches legs within 0.5 m of a
-                waypoint with the robot heading roughly along the previous leg).
+                source.
             map_idx: (n,) map of each robot (default 0).
         Returns the observations of all B robots.
         """
@@ -177,6 +209,10 @@ class DiffDriveSim:
             self.keys = None
             if rng is not None:
                 self.rng = rng
+        prev_cmd = np.zeros((len(idx), 2))
+        if self.keys is not None and self.handover is not None and headings is None:
+            midx = np.zeros(len(idx), np.int64) if map_idx is None else np.asarray(map_idx)
+            starts, headings, prev_cmd = self._handover_states(starts, goals, midx)
         if headings is None:
             if self.keys is not None:
                 u = keyed_uniform(self.keys, HEADING_COUNTER, 1)[:, 0]
@@ -190,10 +226,27 @@ class DiffDriveSim:
         self.t[idx] = 0.0
         self.limit[idx] = self.task.time_factor * d0 / self.robot.v_max + self.task.time_slack
         self.prev_dist[idx] = d0
-        self.prev_cmd[idx] = 0.0
+        self.prev_cmd[idx] = prev_cmd
         self.path_length[idx] = 0.0
         self._last_obs = self._observe()
         return self._last_obs
+
+    def _handover_states(self, a: np.ndarray, b: np.ndarray, map_idx: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keyed :class:`Handover` states of the edges a -> b (B, 2): starts (B, 2) m,
+        headings (B,) rad, last commands (B, 2) (m/s, rad/s)."""
+        h, p = self.handover, self.robot
+        u = keyed_uniform(self.keys, HANDOVER_COUNTER, 4)
+        z = keyed_normal(self.keys, HANDOVER_COUNTER + 1, 1)[:, 0]
+        rel = b - a
+        approach = np.arctan2(rel[:, 1], rel[:, 0]) + h.max_turn * (2.0 * u[:, 0] - 1.0)
+        back = h.switch_radius * u[:, 1]
+        starts = a - back[:, None] * np.column_stack([np.cos(approach), np.sin(approach)])
+        blocked = self.collides(starts, a, map_idx=map_idx)
+        starts[blocked] = a[blocked]
+        headings = approach + h.heading_sigma * z
+        cmd = np.column_stack([p.v_max * u[:, 2], p.omega_max * (2.0 * u[:, 3] - 1.0)])
+        return starts, headings, cmd
 
     # ------------------------------------------------------------------ sensing
     def _cells(self, xy: np.ndarray) -> np.ndarray:

@@ -1,11 +1,10 @@
 """PRM-RL indoors: the trained diff-drive agent as the roadmap's local planner.
 
-An edge a -> b is kept when the agent, started exactly at a facing a uniformly random direction,
-reaches b (inside the
-0.3 m goal radius) in enough of ``n_rollouts`` noisy rollouts without touching an occupied cell
-of the raw map with its disc, within the leg time-out (1.5 d / v_max + 10 s). The executive
-starts an edge differently (within 0.5 m of a, heading roughly along the previous leg), so the
-rollouts are harsher than path following near corners and doors (see the README).
+An edge a -> b is kept when the agent, started as the executive hands the edge over
+(:class:`indoor.nav_sim.Handover`: up to 0.5 m short of a, approaching it from within 120
+degrees of the edge's bearing, moving), reaches b (inside the 0.3 m goal radius) in enough of
+``n_rollouts`` noisy rollouts without touching an occupied cell of the raw map with its disc,
+within the leg time-out (1.5 d / v_max + 10 s).
 
 Acceptance rule (defaults): N = 30 rollouts per edge, kept when the one-sided 95 %
 Clopper-Pearson lower bound on the edge's success probability is at least 0.85, that is 29 or
@@ -26,7 +25,7 @@ from cargo_prm.errors import InputError
 from cargo_prm.rollout import PolicyRollout
 from cargo_prm.torch_policy import TorchPolicy
 from indoor.diffdrive import DiffDriveParams, LidarConfig
-from indoor.nav_sim import DiffDriveSim, NavTask, check_policy_fits
+from indoor.nav_sim import DiffDriveSim, Handover, NavTask, check_policy_fits
 from indoor.world import IndoorWorld
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
@@ -45,6 +44,7 @@ class RLPlannerConfig:
         max_distance: longest edge offered to the agent, m (its training range is 10 m).
         seed: seed of the rollouts' noise.
         max_batch: robots simulated at once.
+        handover: the rollouts' start-state distribution (the executive's handover).
     """
 
     n_rollouts: int = 30
@@ -53,6 +53,7 @@ class RLPlannerConfig:
     max_distance: float = 10.0
     seed: int = 0
     max_batch: int = 16_384
+    handover: Handover = Handover()
 
     def __post_init__(self) -> None:
         if self.n_rollouts < 1:
@@ -96,19 +97,23 @@ def _probe_map():
 
 
 def make_sim_factory(world: IndoorWorld, task: NavTask = ROLLOUT_TASK,
-                     lidar: LidarConfig | None = None, noisy: bool = True):
-    """``batch -> DiffDriveSim`` on the world's raw map with its robot."""
+                     lidar: LidarConfig | None = None, noisy: bool = True,
+                     handover: Handover | None = None):
+    """``batch -> DiffDriveSim`` on the world's raw map with its robot; ``handover``: the
+    start-state distribution of keyed (edge rollout) resets."""
     robot, lidar = robot_for(world), lidar or LidarConfig()
     task = replace(task, noisy=noisy)
-    return lambda b: DiffDriveSim([world.raw], b, robot, lidar, task)
+    return lambda b: DiffDriveSim([world.raw], b, robot, lidar, task, handover)
 
 
 def make_rl_planner(world: IndoorWorld, policy: TorchPolicy,
                     config: RLPlannerConfig | None = None, progress=None) -> PolicyRollout:
     """The PRM-RL local planner on ``world`` (space and inflated-map checker for sampling)."""
     c = config or RLPlannerConfig()
-    return PolicyRollout(world.space, world.checker, make_sim_factory(world), policy,
+    return PolicyRollout(world.space, world.checker,
+                         make_sim_factory(world, handover=c.handover), policy,
                          n_rollouts=c.n_rollouts, threshold=c.threshold,
                          max_distance=c.max_distance, seed=c.seed, max_batch=c.max_batch,
-                         name=policy.name, confidence=c.confidence, check_states=False,
+                         name=f"{policy.name}|{c.handover}", confidence=c.confidence,
+                         check_states=False,
                          progress=progress)

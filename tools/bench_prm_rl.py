@@ -78,7 +78,8 @@ def per_edge_loop(world, policy, a, b, config: RLPlannerConfig, planner):
     """The peer: gymnasium env + SB3 predict, one rollout at a time, same keys and rule."""
     from indoor.nav_env import DiffDriveNavEnv
 
-    env = DiffDriveNavEnv(maps=[world.raw], robot=robot_for(world), task=ROLLOUT_TASK)
+    env = DiffDriveNavEnv(maps=[world.raw], robot=robot_for(world), task=ROLLOUT_TASK,
+                          handover=config.handover)
     model = sb3_model(policy, env)
     n, need = config.n_rollouts, planner.min_successes()
     wins = np.zeros(len(a), dtype=np.int64)

@@ -96,3 +96,82 @@ def test_rollout_edges_go_where_straight_lines_cannot_and_answer_queries():
     path = query(roadmap, planner, start, goal)
     assert np.all(path.edge_success >= 0.6)
     assert np.allclose(path.waypoints[0], start) and np.allclose(path.waypoints[-1], goal)
+
+
+def test_probe_first_keeps_the_same_edges_at_the_same_costs_for_fewer_rollout_steps():
+    world = IndoorWorld.load()
+    a, b = _edges(world, 150, seed=3)
+    probed, plain = _planner(world), _planner(world)
+    plain.probe = False
+    with_probe, without = probed.connect(a, b), plain.connect(a, b)
+    assert 0 < with_probe.ok.sum() < len(a)  # some edges kept, some refused
+    assert np.array_equal(with_probe.ok, without.ok)
+    assert np.allclose(with_probe.cost[with_probe.ok], without.cost[without.ok])
+    assert np.array_equal(with_probe.success_rate[with_probe.ok],
+                          without.success_rate[without.ok])
+    assert probed.rollout_steps < plain.rollout_steps
+
+
+def test_rollouts_start_in_the_executives_handover_states():
+    from indoor.nav_sim import Handover
+
+    world = IndoorWorld.load()
+    handover = Handover(switch_radius=0.5, max_turn=np.pi / 2, heading_sigma=0.1)
+    a, b = _edges(world, 400, seed=5)
+    keys = np.arange(len(a), dtype=np.uint64) * np.uint64(977) + np.uint64(3)
+    sim = make_sim_factory(world, handover=handover)(len(a))
+    sim.reset(a, b, None, keys=keys)
+    start, heading = sim.pose[:, :2].copy(), sim.pose[:, 2].copy()
+    back = np.linalg.norm(a - start, axis=1)
+    assert back.max() < 0.5 and np.mean(back > 0.1) > 0.5  # short of a, mostly not on it
+    moved = back > 1e-9
+    approach = np.arctan2(*(a - start)[moved][:, ::-1].T)
+    bearing = np.arctan2(*(b - a)[moved][:, ::-1].T)
+    turn = np.abs(np.angle(np.exp(1j * (approach - bearing))))
+    assert turn.max() <= np.pi / 2 + 1e-9 and turn.max() > 1.2  # the whole cone, no more
+    err = np.abs(np.angle(np.exp(1j * (heading[moved] - approach))))
+    assert err.max() < 0.6 and 0.03 < err.mean() < 0.15  # heading along the approach
+    assert (sim.prev_cmd[:, 0] >= 0).all() and (sim.prev_cmd[:, 0] <= sim.robot.v_max).all()
+    # the way from the start to a is free (else the robot starts on a)
+    assert not sim.collides(start, a).any()
+    # a pure function of the keys
+    again = make_sim_factory(world, handover=handover)(len(a))
+    again.reset(a, b, None, keys=keys)
+    assert np.array_equal(again.pose, sim.pose)
+    # without a handover the robot starts on a
+    plain = make_sim_factory(world)(len(a))
+    plain.reset(a, b, None, keys=keys)
+    assert np.array_equal(plain.pose[:, :2], a)
+
+
+def test_a_start_backed_into_a_wall_moves_onto_the_node():
+    from indoor.nav_sim import Handover
+    from indoor.occupancy import OccupancyMap
+
+    occ = np.zeros((50, 50), dtype=bool)  # 5 m x 5 m at 0.1 m, a wall along the bottom
+    occ[:10] = True
+    world = IndoorWorld.from_map(OccupancyMap(occ, resolution=0.1), 0.2)
+    a = np.tile([2.5, 1.0 + 0.2 + 0.15], (64, 1))  # 0.15 m clear of the wall
+    b = a + [0.0, 3.0]  # leading away from it: the approach comes from the wall's side
+    assert world.checker.points_free(a).all()
+    sim = make_sim_factory(world, handover=Handover(max_turn=0.01))(64)
+    sim.reset(a, b, None, keys=np.arange(64, dtype=np.uint64) + np.uint64(11))
+    back = np.linalg.norm(sim.pose[:, :2] - a, axis=1)
+    assert not sim.collides(sim.pose[:, :2], a).any()
+    assert (back[back > 0] < 0.15).all()  # only starts that stay clear of the wall are short
+    assert np.mean(back == 0) > 0.5  # most draws (0.15-0.5 m back) would hit it: on a
+
+
+def test_the_rl_planners_fingerprint_names_its_handover():
+    from dataclasses import replace
+
+    from indoor.prm_rl import make_rl_planner
+
+    world = IndoorWorld.load()
+    c = RLPlannerConfig()
+    policy = GoToGoal()
+    policy.name = "go-to-goal"
+    one = make_rl_planner(world, policy, c)
+    other = make_rl_planner(world, policy, replace(c, handover=replace(
+        c.handover, max_turn=1.0)))
+    assert one.fingerprint() != other.fingerprint()
