@@ -6,11 +6,19 @@ a rollout's noise cannot come from one generator shared by the batch (a robot's 
 depend on its position in the batch). Here every draw is a pure function of ``(key, counter,
 channel)``: a SplitMix64 hash (Steele, Lea and Flood, 2014) mapped to a uniform in (0, 1), then to
 a standard normal by the Box-Muller transform. Vectorised over the batch; no state.
+
+The per-step draws (:func:`keyed_uniform`, :func:`keyed_normal`) run as one compiled (numba)
+loop: the numpy form costs about thirty array operations per draw, which dominated a rollout
+step's fixed cost at small batches. :func:`keyed_uniform_numpy` is the numpy reference (the
+same bits, tested).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -32,16 +40,53 @@ def _mix(keys: np.ndarray, counter: int, channel: np.ndarray) -> np.ndarray:
         return splitmix64(h ^ (channel[None, :].astype(np.uint64) * _M2))
 
 
-def keyed_uniform(keys: np.ndarray, counter: int, k: int) -> np.ndarray:
-    """(B,) uint64 keys -> (B, k) uniforms in the open interval (0, 1) for this counter."""
+def keyed_uniform_numpy(keys: np.ndarray, counter: int, k: int) -> np.ndarray:
+    """Numpy reference of :func:`keyed_uniform` (bit for bit the same values)."""
     bits = _mix(np.asarray(keys, dtype=np.uint64), int(counter), np.arange(k))
     return ((bits >> np.uint64(11)).astype(np.float64) + 0.5) / float(1 << 53)
 
 
+@njit(cache=True, nogil=True)
+def _splitmix(z):
+    z = z + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, nogil=True)
+def _uniform_kernel(keys, counter, k):
+    out = np.empty((keys.size, k))
+    c = _splitmix(counter * np.uint64(0x9E3779B97F4A7C15))
+    for i in range(keys.size):
+        h = _splitmix(keys[i] ^ c)
+        for j in range(k):
+            bits = _splitmix(h ^ (np.uint64(j) * np.uint64(0x94D049BB133111EB)))
+            out[i, j] = (float(bits >> np.uint64(11)) + 0.5) / 9007199254740992.0
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _normal_kernel(keys, counter, k):
+    u = _uniform_kernel(keys, counter, 2 * k)
+    out = np.empty((keys.size, k))
+    for i in range(keys.size):
+        for j in range(k):
+            out[i, j] = math.sqrt(-2.0 * math.log(u[i, j])) * math.cos(2.0 * math.pi
+                                                                       * u[i, k + j])
+    return out
+
+
+def keyed_uniform(keys: np.ndarray, counter: int, k: int) -> np.ndarray:
+    """(B,) uint64 keys -> (B, k) uniforms in the open interval (0, 1) for this counter."""
+    return _uniform_kernel(np.ascontiguousarray(keys, dtype=np.uint64),
+                           np.uint64(int(counter) & 0xFFFFFFFFFFFFFFFF), int(k))
+
+
 def keyed_normal(keys: np.ndarray, counter: int, k: int) -> np.ndarray:
     """(B,) uint64 keys -> (B, k) standard normals for this counter (Box-Muller)."""
-    u = keyed_uniform(keys, counter, 2 * k)
-    return np.sqrt(-2.0 * np.log(u[:, :k])) * np.cos(2.0 * np.pi * u[:, k:])
+    return _normal_kernel(np.ascontiguousarray(keys, dtype=np.uint64),
+                          np.uint64(int(counter) & 0xFFFFFFFFFFFFFFFF), int(k))
 
 
 def edge_keys(seed: int, a: np.ndarray, b: np.ndarray, n_rollouts: int) -> np.ndarray:

@@ -209,6 +209,7 @@ def eval_prm(args, progress=None) -> dict:
                  for i in range(len(maps))]
         per_method = {m: [] for m in ("rl-only", "prm-sl", "prm-rl")}
         roadmap_stats = []
+        turns: list[np.ndarray] = []
         for mi, (map_path, n) in enumerate(zip(maps, share, strict=True)):
             world = IndoorWorld.load(map_path)
             small = world.raw.width * world.raw.height < 2000.0
@@ -228,6 +229,7 @@ def eval_prm(args, progress=None) -> dict:
             for method, p in paths.items():
                 per_method[method].append(_fly_method(world, policy, p, headings,
                                                       args.seed + mi))
+            turns.extend(path_turns(p) for p in paths["prm-rl"] if p is not None)
             if map_path.name == "env2.txt" and "table2" not in result:
                 result["table2"] = _table2(world, policy, sl, rl, planner, args.seed)
         figures: dict = {}
@@ -237,6 +239,14 @@ def eval_prm(args, progress=None) -> dict:
                                          np.concatenate([p["length"] for p in parts]),
                                          sum(p["no_path"] for p in parts))
         figures["queries"] = int(sum(share))
+        figures["paired_path_ratio"] = paired_path_ratios(per_method)
+        all_turns = np.concatenate(turns) if turns else np.empty(0)
+        figures["prm-rl_turns"] = {
+            "waypoints": int(all_turns.size),
+            "max_turn_covered_deg": math.degrees(config.handover.max_turn),
+            "share_beyond": float(np.mean(all_turns > config.handover.max_turn))
+            if all_turns.size else 0.0,
+            "max_deg": math.degrees(float(all_turns.max())) if all_turns.size else None}
         figures["roadmaps"] = {
             m: {"nodes": int(sum(s[m]["nodes"] for s in roadmap_stats)),
                 "edges": int(sum(s[m]["edges"] for s in roadmap_stats)),
@@ -251,6 +261,33 @@ def eval_prm(args, progress=None) -> dict:
         figures["per_map_roadmaps"] = roadmap_stats
         result["groups"][group] = figures
     return result
+
+
+def path_turns(path: np.ndarray) -> np.ndarray:
+    """Turn of a path at each interior waypoint, rad in [0, pi]: the angle between the leg
+    arriving there and the leg leaving it."""
+    legs = np.diff(np.asarray(path, dtype=float), axis=0)
+    if len(legs) < 2:
+        return np.empty(0)
+    heading = np.arctan2(legs[:, 1], legs[:, 0])
+    return np.abs(np.angle(np.exp(1j * np.diff(heading))))
+
+
+def paired_path_ratios(per_method: dict) -> dict:
+    """For each roadmap method: on the queries that both it and the agent alone flew to the
+    goal, the mean of (driven path along the roadmap) / (driven path of the agent alone) --
+    the DDPG+PRM paper's comparison (it reports the roadmap about 40 % shorter)."""
+    def cat(method: str, key: str) -> np.ndarray:
+        return np.concatenate([p[key] for p in per_method[method]])
+
+    alone_ok, alone_len = cat("rl-only", "outcome") == 1, cat("rl-only", "length")
+    out = {}
+    for method in ("prm-sl", "prm-rl"):
+        both = alone_ok & (cat(method, "outcome") == 1)
+        ratio = cat(method, "length")[both] / alone_len[both]
+        out[method] = {"queries": int(both.sum()),
+                       "mean_ratio": float(ratio.mean()) if both.any() else None}
+    return out
 
 
 def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:
