@@ -73,10 +73,11 @@ def fly(sim: DiffDriveSim, act, starts: np.ndarray, goals: np.ndarray,
 
 
 def evaluate_on(maps, act, n_tasks: int, seed: int, make_sim, max_distance: float = 10.0,
-                clearance: float = 0.35) -> TaskResults:
+                clearance: float = 0.35, min_distance: float = 1.0) -> TaskResults:
     """Draw ``n_tasks`` tasks on ``maps`` (seeded) and fly them with ``act``."""
     rng = np.random.default_rng(seed)
-    sampler = TaskSampler(list(maps), clearance=clearance, max_distance=max_distance)
+    sampler = TaskSampler(list(maps), clearance=clearance, min_distance=min_distance,
+                          max_distance=max_distance)
     starts, goals, midx = sampler.sample(n_tasks, rng)
     sim = make_sim(list(maps), n_tasks)
     return fly(sim, act, starts, goals, rng, map_idx=midx)

@@ -46,9 +46,10 @@ TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
 
 def shipped_policies() -> list[Path]:
     """The shipped agents to compare: every training candidate (``diffdrive_<algo>``; the best
-    of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone."""
+    of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone. The edge agents
+    (``diffdrive_edge*``, trained for PRM-RL's short hops) are judged by eval-prm instead."""
     stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.pt")
-                   if p.stem != "diffdrive_nav")
+                   if p.stem != "diffdrive_nav" and not p.stem.startswith("diffdrive_edge"))
     return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.pt")]
 
 

@@ -93,19 +93,25 @@ if ENV_ID not in gym.registry:
 class DiffDriveVecEnv(BatchedVecEnvMixin, VecEnv):
     """``num_envs`` robots stepped as one batch over the training maps; finished ones reset
     automatically (SB3 semantics: the terminal observation is in
-    ``infos[i]["terminal_observation"]``, time-outs flagged ``TimeLimit.truncated``)."""
+    ``infos[i]["terminal_observation"]``, time-outs flagged ``TimeLimit.truncated``).
+
+    Tasks: start and goal ``min_distance``-``max_distance`` m apart with discs ``margin`` m
+    clear of obstacles; with ``handover`` each episode starts in a handover state of the edge
+    start -> goal (PRM-RL's edge task) instead of at rest on the start."""
 
     def __init__(self, num_envs: int, seed: int = 0, maps: list[OccupancyMap] | None = None,
                  robot: DiffDriveParams | None = None, lidar: LidarConfig | None = None,
-                 task: NavTask | None = None, max_distance: float = 10.0) -> None:
+                 task: NavTask | None = None, max_distance: float = 10.0,
+                 handover: Handover | None = None, margin: float = 0.15,
+                 min_distance: float = 1.0) -> None:
         maps = maps if maps is not None else default_training_maps()
         robot = robot or DiffDriveParams()
         lidar = lidar or LidarConfig()
         self.render_mode = None
         super().__init__(num_envs, obs_space(lidar.n_beams), ACT_SPACE)
-        self.sim = DiffDriveSim(maps, num_envs, robot, lidar, task or NavTask())
-        self.sampler = TaskSampler(maps, clearance=robot.radius + 0.15,
-                                   max_distance=max_distance)
+        self.sim = DiffDriveSim(maps, num_envs, robot, lidar, task or NavTask(), handover)
+        self.sampler = TaskSampler(maps, clearance=robot.radius + margin,
+                                   min_distance=min_distance, max_distance=max_distance)
         self._rng = np.random.default_rng(seed)
         self._actions = np.zeros((num_envs, 2))
         self.episodes: list[dict[str, float]] = []  # finished episodes (for learning curves)

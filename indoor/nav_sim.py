@@ -188,8 +188,9 @@ class DiffDriveSim:
         Args:
             rng: noise source (training, evaluation); ignored when ``keys`` are given.
             keys: (B,) uint64 per-robot noise keys (resets the whole batch; PRM-RL rollouts).
-                With ``handover`` set, keyed resets start each robot in a :class:`Handover`
-                state of the edge ``starts -> goals`` (positions, headings, last commands).
+                With ``handover`` set, resets without ``headings`` start each robot in a
+                :class:`Handover` state of the edge ``starts -> goals`` (positions, headings,
+                last commands), drawn from the keys or the noise source.
             headings: (n,) initial headings, rad; default uniform in [-pi, pi) from the noise
                 source.
             map_idx: (n,) map of each robot (default 0).
@@ -210,7 +211,7 @@ class DiffDriveSim:
             if rng is not None:
                 self.rng = rng
         prev_cmd = np.zeros((len(idx), 2))
-        if self.keys is not None and self.handover is not None and headings is None:
+        if self.handover is not None and headings is None:
             midx = np.zeros(len(idx), np.int64) if map_idx is None else np.asarray(map_idx)
             starts, headings, prev_cmd = self._handover_states(starts, goals, midx)
         if headings is None:
@@ -236,8 +237,11 @@ class DiffDriveSim:
         """Keyed :class:`Handover` states of the edges a -> b (B, 2): starts (B, 2) m,
         headings (B,) rad, last commands (B, 2) (m/s, rad/s)."""
         h, p = self.handover, self.robot
-        u = keyed_uniform(self.keys, HANDOVER_COUNTER, 4)
-        z = keyed_normal(self.keys, HANDOVER_COUNTER + 1, 1)[:, 0]
+        if self.keys is not None:
+            u = keyed_uniform(self.keys, HANDOVER_COUNTER, 4)
+            z = keyed_normal(self.keys, HANDOVER_COUNTER + 1, 1)[:, 0]
+        else:  # training: from the generator
+            u, z = self.rng.random((len(a), 4)), self.rng.normal(size=len(a))
         rel = b - a
         approach = np.arctan2(rel[:, 1], rel[:, 0]) + h.max_turn * (2.0 * u[:, 0] - 1.0)
         back = h.switch_radius * u[:, 1]

@@ -14,6 +14,14 @@ checkpoint, and the algorithm whose best checkpoint has the highest selection su
 shorter mean time) ships as ``<out>/diffdrive_<algo>.pt/.json`` with ``_curve.png`` and
 ``_curve.json``. The others' figures go into the shipped JSON (and the model card). Report
 figures come from ``cargo-prm indoor eval-agent`` on the held-out shipped maps, other seeds.
+
+``--task edges`` trains for PRM-RL's edges instead (the agent the indoor PRM-RL roadmap ships
+with): hops 0.5-3.5 m (the roadmaps' edges are at most 3 m, plus the handover's 0.5 m), each
+episode starting in a :class:`indoor.nav_sim.Handover` state of its hop (up to 0.5 m short of
+the start, approaching within 120 degrees of the hop's bearing, moving) with start and goal only
+0.05 m clear of obstacles (roadmap nodes may sit next to walls and in doors); selection on the
+same task distribution (selection seeds and maps). Its files are ``<out>/diffdrive_edge_<algo>``
+and the best ``<out>/diffdrive_edge``.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cargo_prm.atomic import write_text_atomic  # noqa: E402
 from indoor.agent_eval import SELECTION_MAP_SEEDS, SELECTION_SEED, evaluate_on  # noqa: E402
 from indoor.diffdrive import DiffDriveParams, LidarConfig  # noqa: E402
-from indoor.nav_sim import DiffDriveSim, NavTask  # noqa: E402
+from indoor.nav_sim import DiffDriveSim, Handover, NavTask  # noqa: E402
 from indoor.training_maps import training_map  # noqa: E402
 
 HIDDEN = [128, 128]
@@ -66,11 +74,25 @@ def make_model(algo: str, env, args):
     return cls("MlpPolicy", env, action_noise=noise, **common)
 
 
-def selection_eval(act, tasks: int) -> dict:
+EDGE_TASK = {"min_distance": 0.5, "max_distance": 3.5, "margin": 0.05}
+
+
+def task_settings(task: str) -> dict:
+    """Episode distribution of ``--task``: keyword arguments of ``DiffDriveVecEnv``."""
+    if task == "edges":
+        return {**EDGE_TASK, "handover": Handover()}
+    return {}
+
+
+def selection_eval(act, tasks: int, task: str = "goals") -> dict:
     maps = [training_map(s) for s in SELECTION_MAP_SEEDS]
+    t = task_settings(task)
     res = evaluate_on(maps, act, tasks, SELECTION_SEED,
                       lambda m, b: DiffDriveSim(m, b, DiffDriveParams(), LidarConfig(),
-                                                NavTask()))
+                                                NavTask(), t.get("handover")),
+                      max_distance=t.get("max_distance", 10.0),
+                      clearance=DiffDriveParams().radius + t.get("margin", 0.15),
+                      min_distance=t.get("min_distance", 1.0))
     return res.summary()
 
 
@@ -80,7 +102,7 @@ def train_one(algo: str, args, env_maps) -> dict:
     from cargo_prm.torch_policy import TorchPolicy, export_sb3_actor
     from indoor.nav_env import DiffDriveVecEnv
 
-    env = DiffDriveVecEnv(args.envs, seed=args.seed, maps=env_maps)
+    env = DiffDriveVecEnv(args.envs, seed=args.seed, maps=env_maps, **task_settings(args.task))
     model = make_model(algo, env, args)
     history: list[dict] = []
     best = {"success": -1.0, "state": None, "step": 0, "eval": None}
@@ -91,7 +113,7 @@ def train_one(algo: str, args, env_maps) -> dict:
 
     def evaluate_now(step: int) -> None:
         actor = export_sb3_actor(model, HIDDEN)
-        figures = selection_eval(TorchPolicy(actor, {}).act, args.eval_tasks)
+        figures = selection_eval(TorchPolicy(actor, {}).act, args.eval_tasks, args.task)
         recent = env.episodes[-500:]
         row = {"step": step, "wall_s": round(time.perf_counter() - t0, 1),
                "train_return": float(np.mean([e["return"] for e in recent])) if recent else None,
@@ -173,6 +195,9 @@ def policy_meta(r: dict, args, sim: DiffDriveSim, command: str, candidates: dict
         "lidar": {"angles": list(lidar.angles), "max_range": lidar.max_range,
                   "noise": lidar.noise},
         "task": asdict(NavTask()),
+        "episodes": args.task,
+        "episode_settings": {k: (asdict(v) if hasattr(v, "__dataclass_fields__") else v)
+                             for k, v in task_settings(args.task).items()},
         "training_maps": "indoor.training_maps.training_map seeds 0-63 (32 m x 32 m, 0.2 m)",
         "hyperparameters": r["hyperparameters"],
         "train_s": round(r["train_s"], 1),
@@ -211,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-every", type=int, default=25_000)
     parser.add_argument("--eval-tasks", type=int, default=200)
     parser.add_argument("--out", type=Path, default=Path("indoor/policies"))
+    parser.add_argument("--task", choices=("goals", "edges"), default="goals",
+                        help="goals: 1-10 m tasks from rest (diffdrive_nav); edges: PRM-RL's "
+                             "0.5-3.5 m hops from handover states (diffdrive_edge)")
     args = parser.parse_args(argv)
     algos = [a.strip().lower() for a in args.algos.split(",") if a.strip()]
     bad = [a for a in algos if a not in ("ddpg", "td3", "sac")]
@@ -235,10 +263,11 @@ def main(argv: list[str] | None = None) -> int:
     sim = DiffDriveSim([env_maps[0]], 1)
     candidates = {r["algo"]: {"selection": r["selection"], "best_step": r["best_step"],
                               "train_s": round(r["train_s"], 1)} for r in results}
+    prefix = "diffdrive_edge" if args.task == "edges" else "diffdrive"
     for r in results:  # every candidate ships (small); the best also as diffdrive_nav
         meta = policy_meta(r, args, sim, command, candidates)
-        save_policy(args.out / f"diffdrive_{r['algo']}", r["actor"], meta)
-    stem = args.out / "diffdrive_nav"
+        save_policy(args.out / f"{prefix}_{r['algo']}", r["actor"], meta)
+    stem = args.out / ("diffdrive_edge" if args.task == "edges" else "diffdrive_nav")
     save_policy(stem, best["actor"], {**policy_meta(best, args, sim, command, candidates),
                                       "shipped_as_best": True})
     write_text_atomic(Path(f"{stem}_curve.json"),

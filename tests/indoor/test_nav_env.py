@@ -163,3 +163,23 @@ def test_maps_of_other_shapes_cannot_share_a_batch():
 
     with pytest.raises(InputError):
         DiffDriveSim([training_map(0), IndoorWorld.load().raw], 2)
+
+
+def test_the_edge_task_starts_episodes_in_handover_states():
+    from indoor.nav_sim import Handover
+
+    maps = [training_map(s) for s in range(2)]
+    env = DiffDriveVecEnv(64, seed=4, maps=maps, handover=Handover(), min_distance=0.5,
+                          max_distance=3.5, margin=0.05)
+    obs = env.reset()
+    sim = env.sim
+    d = np.linalg.norm(sim.goal - sim.pose[:, :2], axis=1)
+    assert d.max() <= 3.5 + 0.5 + 1e-9 and d.min() >= 0.5 - 0.5 - 1e-9
+    assert np.any(sim.prev_cmd[:, 0] > 0)  # moving at the handover
+    assert np.allclose(obs[:, 3], sim.prev_cmd[:, 0] / sim.robot.v_max, atol=1e-6)
+    rel = sim.goal - sim.pose[:, :2]
+    off = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - sim.pose[:, 2]))))
+    assert np.mean(off < np.pi / 2) > 0.6  # mostly heading towards the goal, not uniformly
+    for _ in range(40):  # resets of finished robots draw handover states too
+        obs, _, done, _ = env.step(np.tile([1.0, 0.0], (64, 1)))
+    assert len(env.episodes) > 0
