@@ -6,8 +6,12 @@
   the same agent and the same executive: straight at the goal ("rl-only"), along a PRM-SL path,
   along a PRM-RL path; plus the DDPG+PRM paper's Table II query (3, 3) -> (23, 23) on env2.
 
-Seeds: the figures in the README come from seed 0 (report seed); the training script selected
-its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
+Seeds: eval-agent's README figures come from seed 0 (:data:`indoor.agent_eval.REPORT_SEED`);
+the training script selected its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
+eval-prm's settings (the office roadmap's size, the handover's covered turn, which agent flies
+PRM-RL) were chosen while looking at seeds :data:`indoor.seeds.PRM_SELECTION_SEEDS`; its
+README figures come from :data:`indoor.seeds.PRM_REPORT_SEED`, never looked at before the
+report run.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from indoor.prm_rl import (
     make_sim_factory,
     robot_for,
 )
+from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS  # noqa: F401 (re-exported)
 from indoor.training_maps import TaskSampler
 from indoor.world import IndoorWorld
 

@@ -15,6 +15,7 @@ from cargo_prm.cli_args import (
     positive_int,
 )
 from cargo_prm.errors import InputError
+from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
 
 
 def unit_fraction(text: str) -> float:
@@ -94,8 +95,10 @@ def register(sub) -> None:
                      help="map (repeatable; default: the office map, then env1-3 together)")
     prm.add_argument("--queries", type=positive_int, default=100,
                      help="queries per map group (default 100)")
-    prm.add_argument("--seed", type=non_negative_int, default=0,
-                     help="seed of queries, roadmap nodes and noise (default 0)")
+    prm.add_argument("--seed", type=non_negative_int, default=PRM_REPORT_SEED,
+                     help="seed of queries, roadmap nodes and noise (default "
+                          f"{PRM_REPORT_SEED}, the report seed; {PRM_SELECTION_SEEDS} chose "
+                          "the settings)")
     prm.add_argument("--nodes", type=positive_int, help="roadmap nodes (default per map)")
     prm.add_argument("--connection-distance", type=positive_float,
                      help="roadmap connection distance, m (default per map)")

@@ -175,3 +175,9 @@ def test_the_rl_planners_fingerprint_names_its_handover():
     other = make_rl_planner(world, policy, replace(c, handover=replace(
         c.handover, max_turn=1.0)))
     assert one.fingerprint() != other.fingerprint()
+
+
+def test_eval_prm_reports_on_a_seed_never_used_to_choose_its_settings():
+    from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
+
+    assert PRM_REPORT_SEED not in PRM_SELECTION_SEEDS
