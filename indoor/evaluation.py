@@ -45,7 +45,7 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 # roadmap settings per map size: (nodes, connection distance m); the small maps use the
 # DDPG+PRM paper's 350 nodes and 3 m
 SMALL_ROADMAP = (350, 3.0)
-OFFICE_ROADMAP = (1000, 3.5)
+OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
 
 

@@ -29,7 +29,7 @@ from indoor.nav_sim import DiffDriveSim, Handover, NavTask, check_policy_fits
 from indoor.world import IndoorWorld
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
-DEFAULT_POLICY = POLICY_DIR / "diffdrive_nav"
+DEFAULT_POLICY = POLICY_DIR / "diffdrive_edge"  # trained for PRM-RL edges (--task edges)
 ROLLOUT_TASK = NavTask(time_factor=1.5, time_slack=10.0)  # leg time-out of edge rollouts
 
 
@@ -78,7 +78,7 @@ def load_policy(stem: str | Path | None = None, lidar: LidarConfig | None = None
     sensor."""
     stem = Path(DEFAULT_POLICY if stem is None else stem)
     policy = TorchPolicy.load(stem, hint="train one with tools/train_diffdrive.py or pass "
-                                         "--policy indoor/policies/diffdrive_nav")
+                                         "--policy indoor/policies/diffdrive_edge")
     probe = DiffDriveSim([_probe_map()], 1, robot=robot or DiffDriveParams(),
                          lidar=lidar or LidarConfig())
     check_policy_fits(policy.meta, probe)

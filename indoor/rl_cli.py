@@ -47,7 +47,8 @@ def add_rl_arguments(parser: argparse.ArgumentParser) -> None:
     d = RLPlannerConfig()
     parser.add_argument("--policy", type=Path,
                         help="diff-drive policy stem (.pt + .json; default: the shipped "
-                             "indoor/policies/diffdrive_nav)")
+                             "indoor/policies/diffdrive_edge, the agent trained for "
+                             "PRM-RL edges; diffdrive_nav: the 1-10 m agent)")
     parser.add_argument("--rollouts", type=positive_int, default=d.n_rollouts,
                         help=f"noisy rollouts per candidate edge (default {d.n_rollouts})")
     parser.add_argument("--threshold", type=unit_fraction, default=d.threshold,
