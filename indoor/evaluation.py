@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,9 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 SMALL_ROADMAP = (350, 3.0)
 OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
+# lazy queries on the office: a candidate edge through a wall is tried at 4x its optimistic
+# time, i.e. only where straight ones fail (cargo_prm.lazy.EdgeEstimate.blocked_factor)
+LAZY_BLOCKED_FACTOR = 4.0
 
 
 def shipped_policies() -> list[Path]:
@@ -133,8 +137,11 @@ def _queries(world: IndoorWorld, n: int, min_distance: float, rng) -> tuple[np.n
 
 
 def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: int,
-                   distance: float, seed: int, progress=None):
-    """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats."""
+                   distance: float, seed: int, progress=None, lazy: bool = False):
+    """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats.
+
+    ``lazy``: the PRM-RL roadmap is geometric (a :class:`cargo_prm.lazy.LazyRoadmap`), its
+    edges validated by the queries (its stats then count the validated candidates only)."""
     from cargo_prm.roadmap import Roadmap
 
     t0 = time.perf_counter()
@@ -143,8 +150,18 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
     t_sl = time.perf_counter() - t0
     planner = make_rl_planner(world, policy, config)
     t1 = time.perf_counter()
+    meta = {**world.meta(), "policy": policy.name}
+    if lazy:
+        from cargo_prm.lazy import LazyRoadmap
+        from indoor.rl_cli import edge_estimate
+
+        rl = LazyRoadmap.build(world.space, planner, nodes, estimate=edge_estimate(world),
+                               connection_distance=distance, seed=seed, meta=meta,
+                               progress=progress)
+        return sl, rl, planner, {"prm-sl": _stats(sl, t_sl), "lazy_geometric_s":
+                                 time.perf_counter() - t1}
     rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
-                       meta={**world.meta(), "policy": policy.name}, progress=progress)
+                       meta=meta, progress=progress)
     t_rl = time.perf_counter() - t1
     stats = {}
     for name, rm, secs in (("prm-sl", sl, t_sl), ("prm-rl", rl, t_rl)):
@@ -153,10 +170,32 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
                        "kept_share": rm.n_edges / cand if cand else 0.0, "build_s": secs,
                        "directed": rm.directed}
     stats["prm-rl"]["rollout_steps"] = planner.rollout_steps
+    stats["prm-rl"]["validation"] = "eager"
     # candidate pairs are undirected for PRM-SL and directed (twice as many) for PRM-RL:
     # the edges per node pair compare like with like
     stats["prm-rl"]["edges_per_sl_edge"] = (rl.n_edges / 2) / max(sl.n_edges, 1)
     return sl, rl, planner, stats
+
+
+def _stats(rm, secs: float) -> dict:
+    cand = int(rm.stats["candidates"])
+    return {"nodes": rm.n_nodes, "edges": rm.n_edges, "candidates": cand,
+            "kept_share": rm.n_edges / cand if cand else 0.0, "build_s": secs,
+            "directed": rm.directed}
+
+
+def lazy_stats(lazy, planner, sl_edges: int, seconds: float) -> dict:
+    """Figures of a lazily validated PRM-RL roadmap after its queries: ``candidates`` counts
+    the validated candidate edges (the only ones judged), ``build_s`` the geometric build plus
+    every query's validation."""
+    kept = int(np.count_nonzero(lazy.validated & lazy.ok))
+    judged = int(lazy.n_validated)
+    return {"nodes": lazy.base.n_nodes, "edges": kept, "candidates": judged,
+            "kept_share": kept / judged if judged else 0.0, "build_s": seconds,
+            "directed": lazy.base.directed, "validation": "lazy",
+            "geometric_candidates": int(lazy.n_candidates),
+            "rollout_steps": planner.rollout_steps,
+            "edges_per_sl_edge": None}  # judged edges only: no like-for-like ratio
 
 
 def _summarise(outcome, time_s, length, no_path) -> dict:
@@ -169,8 +208,11 @@ def _summarise(outcome, time_s, length, no_path) -> dict:
             "mean_time_s": float(time_s[ok].mean()) if ok.any() else None}
 
 
-def _plan_all(roadmap, planner, starts, goals, label: str, progress=None
+def _plan_all(roadmap, planner, starts, goals, label: str, progress=None, estimate=None
               ) -> list[np.ndarray | None]:
+    """Waypoints of each query's path (None: no path); a lazy roadmap validates as it goes
+    (``estimate``: its optimistic edge verdict)."""
+    from cargo_prm.lazy import LazyRoadmap, lazy_query
     from cargo_prm.progress import resolve
     from cargo_prm.query import query
 
@@ -178,7 +220,10 @@ def _plan_all(roadmap, planner, starts, goals, label: str, progress=None
     with resolve(progress).task(f"{label} queries", total=len(starts), unit="queries") as task:
         for s, g in zip(starts, goals, strict=True):
             try:
-                out.append(query(roadmap, planner, s, g).waypoints)
+                if isinstance(roadmap, LazyRoadmap):
+                    out.append(lazy_query(roadmap, planner, s, g, estimate=estimate).waypoints)
+                else:
+                    out.append(query(roadmap, planner, s, g).waypoints)
             except NoPathError:
                 out.append(None)
             task.update(1)
@@ -222,16 +267,27 @@ def eval_prm(args, progress=None) -> dict:
             nodes, distance = SMALL_ROADMAP if small else OFFICE_ROADMAP
             nodes = args.nodes or nodes
             distance = args.connection_distance or distance
+            lazy = args.lazy_validation == "all" or (args.lazy_validation == "large"
+                                                      and not small)
+            t_build = time.perf_counter()
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
-                                                    args.seed, progress=progress)
-            stats["map"] = shown_path(map_path)
-            roadmap_stats.append(stats)
+                                                    args.seed, progress=progress, lazy=lazy)
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
+            from indoor.rl_cli import edge_estimate
+
+            estimate = replace(edge_estimate(world), blocked_factor=LAZY_BLOCKED_FACTOR)
             paths = {"rl-only": [np.stack([s, g]) for s, g in zip(starts, goals, strict=True)],
                      "prm-sl": _plan_all(sl, world.planner, starts, goals, "PRM-SL", progress),
-                     "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress)}
+                     "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress,
+                                         estimate)}
+            if lazy:  # the PRM-RL build time is the geometric build plus the validations
+                stats["prm-rl"] = lazy_stats(rl, planner, sl.n_edges,
+                                             time.perf_counter() - t_build
+                                             - stats["prm-sl"]["build_s"])
+            stats["map"] = shown_path(map_path)
+            roadmap_stats.append(stats)
             for method, p in paths.items():
                 per_method[method].append(_fly_method(world, policy, p, headings,
                                                       args.seed + mi))
@@ -261,9 +317,11 @@ def eval_prm(args, progress=None) -> dict:
                 / max(sum(s[m]["candidates"] for s in roadmap_stats), 1),
                 "build_s": float(sum(s[m]["build_s"] for s in roadmap_stats))}
             for m in ("prm-sl", "prm-rl")}
+        eager = all(s["prm-rl"].get("validation") == "eager" for s in roadmap_stats)
+        figures["roadmaps"]["prm-rl"]["validation"] = "eager" if eager else "lazy"
         figures["roadmaps"]["prm-rl"]["edges_per_sl_edge"] = (
             figures["roadmaps"]["prm-rl"]["edges"] / 2
-            / max(figures["roadmaps"]["prm-sl"]["edges"], 1))
+            / max(figures["roadmaps"]["prm-sl"]["edges"], 1)) if eager else None
         figures["per_map_roadmaps"] = roadmap_stats
         result["groups"][group] = figures
     return result

@@ -105,6 +105,10 @@ def register(sub) -> None:
                      help="roadmap connection distance, m (default per map)")
     prm.add_argument("--min-distance", type=positive_float, default=20.0,
                      help="least start-goal distance, m (default 20)")
+    prm.add_argument("--lazy-validation", choices=("large", "all", "none"), default="large",
+                     help="validate PRM-RL edges lazily (only those the queries' paths need) "
+                          "on large maps (default: the office), on all maps, or on none "
+                          "(every candidate edge, eagerly)")
     add_rl_arguments(prm)
     prm.add_argument("--json", type=Path, help="write the figures as JSON")
     add_quiet_argument(prm)
@@ -161,8 +165,9 @@ def run_eval_prm(args: argparse.Namespace) -> int:
                   f"{_f(m['mean_time_s']):>7}")
         for method in ("prm-sl", "prm-rl"):
             b = figures["roadmaps"][method]
+            what = "validated (lazily)" if b.get("validation") == "lazy" else "candidate"
             print(f"roadmap {method}: {b['nodes']} nodes, {b['edges']} of {b['candidates']} "
-                  f"candidate edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
+                  f"{what} edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
     if "table2" in result:
         t = result["table2"]
         print(f"== Table II query (3, 3) -> (23, 23) on {t['map']}, {t['runs']} noisy runs each")
