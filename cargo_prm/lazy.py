@@ -80,19 +80,12 @@ class EdgeEstimate:
         prefilter: the planner's edges are straight segments: candidates whose segment the
             checker blocks are dropped at build time. Off for agents that may bend around
             corners.
-        blocked_factor: multiplies the estimate of a candidate whose straight segment is blocked
-            (the agent would have to bend around an obstacle). 1 keeps every estimate
-            optimistic (lazy answers equal eager ones); above 1 the estimate is no longer a
-            lower bound: a heuristic that tries bent edges only where straight ones fail, so a
-            dense roadmap's queries do not validate edge after edge through walls first (the
-            answer is still a fully validated path, not necessarily the eager optimum).
     """
 
     speed: float | None = None
     goal_radius: float = 0.0
     min_cost: float = 0.0
     prefilter: bool = False
-    blocked_factor: float = 1.0
 
     def __post_init__(self) -> None:
         if self.speed is not None and not (self.speed > 0):
@@ -103,11 +96,7 @@ class EdgeEstimate:
         d = planner.space.distance(np.atleast_2d(a), np.atleast_2d(b))
         if self.speed is not None:
             d = np.maximum(d - self.goal_radius, 0.0) / self.speed
-        d = np.maximum(d, self.min_cost)
-        if self.blocked_factor != 1.0 and len(d):
-            blocked = ~planner.checker.segments_free(np.atleast_2d(a), np.atleast_2d(b))
-            d = np.where(blocked, d * self.blocked_factor, d)
-        return d
+        return np.maximum(d, self.min_cost)
 
 
 class DeferredPlanner:

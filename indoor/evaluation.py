@@ -48,9 +48,7 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 SMALL_ROADMAP = (350, 3.0)
 OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
-# lazy queries on the office: a candidate edge through a wall is tried at 4x its optimistic
-# time, i.e. only where straight ones fail (cargo_prm.lazy.EdgeEstimate.blocked_factor)
-LAZY_BLOCKED_FACTOR = 4.0
+
 
 
 def shipped_policies() -> list[Path]:
@@ -153,9 +151,7 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
     meta = {**world.meta(), "policy": policy.name}
     if lazy:
         from cargo_prm.lazy import LazyRoadmap
-        from indoor.rl_cli import edge_estimate
-
-        rl = LazyRoadmap.build(world.space, planner, nodes, estimate=edge_estimate(world),
+        rl = LazyRoadmap.build(world.space, planner, nodes, estimate=lazy_estimate(world),
                                connection_distance=distance, seed=seed, meta=meta,
                                progress=progress)
         return sl, rl, planner, {"prm-sl": _stats(sl, t_sl), "lazy_geometric_s":
@@ -175,6 +171,18 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
     # the edges per node pair compare like with like
     stats["prm-rl"]["edges_per_sl_edge"] = (rl.n_edges / 2) / max(sl.n_edges, 1)
     return sl, rl, planner, stats
+
+
+def lazy_estimate(world: IndoorWorld):
+    """The lazy office roadmap's edge estimate: the agent's optimistic flight time
+    (:func:`indoor.rl_cli.edge_estimate`), candidates restricted to pairs whose straight
+    segment is free. Measured: with every pair within 3 m a candidate, a query whose goal the
+    agent cannot reach validates edge after edge through walls (several minutes per query on
+    6,000 nodes); restricted, PRM-RL on the office offers the agent only PRM-SL's pairs, so
+    its edges are a subset of PRM-SL's there (the eager small maps keep every pair)."""
+    from indoor.rl_cli import edge_estimate
+
+    return replace(edge_estimate(world), prefilter=True)
 
 
 def _stats(rm, secs: float) -> dict:
@@ -275,9 +283,7 @@ def eval_prm(args, progress=None) -> dict:
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
-            from indoor.rl_cli import edge_estimate
-
-            estimate = replace(edge_estimate(world), blocked_factor=LAZY_BLOCKED_FACTOR)
+            estimate = lazy_estimate(world)
             paths = {"rl-only": [np.stack([s, g]) for s, g in zip(starts, goals, strict=True)],
                      "prm-sl": _plan_all(sl, world.planner, starts, goals, "PRM-SL", progress),
                      "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress,
