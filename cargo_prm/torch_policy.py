@@ -127,3 +127,19 @@ class TorchPolicy:
         with self._torch.no_grad():
             x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
             return self.actor(x).numpy().astype(float)
+
+
+def single_thread_torch() -> None:
+    """Run torch on one intra-op and one inter-op thread. Called once by a command line that
+    steps a policy in small batches (PRM-RL rollouts, evaluations), never by library code:
+    torch's default of one thread per core spends more time handing tiny matrix products
+    between threads than computing them, and on a loaded machine its spinning threads contend
+    with every other process (measured on this 2-core machine at load 4: 10x slower indoor
+    lazy queries with the default threads)."""
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        torch.set_num_interop_threads(1)
+    except RuntimeError:  # already set, or parallel work already ran in this process
+        pass

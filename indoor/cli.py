@@ -155,9 +155,11 @@ def run_plan(args: argparse.Namespace) -> int:
           f"{world.raw.resolution:g} m/cell, robot radius {world.robot_radius:g} m)", flush=True)
     planner, policy = world.planner, None
     if args.local_planner == "rl":
+        from cargo_prm.torch_policy import single_thread_torch
         from indoor.evaluation import rl_config_from
         from indoor.prm_rl import load_policy, make_rl_planner, robot_for
 
+        single_thread_torch()
         policy = load_policy(args.policy, robot=robot_for(world))
         planner = make_rl_planner(world, policy, rl_config_from(args, seed=args.seed or 0))
     check_endpoints(world.space, planner, start, goal)  # before minutes of building

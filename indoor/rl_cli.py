@@ -125,9 +125,11 @@ def _write_json(path: Path | None, data: dict) -> None:
 
 def run_eval_agent(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_agents, shipped_policies
 
     check_writable(args.json)
+    single_thread_torch()
     stems = args.policy or shipped_policies()
     if not stems:
         raise InputError("no policy given and none shipped in indoor/policies/")
@@ -149,9 +151,11 @@ def _f(x) -> str:
 
 def run_eval_prm(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_prm
 
     check_writable(args.json)
+    single_thread_torch()
     result = eval_prm(args, progress=progress_of(args))
     for group, figures in result["groups"].items():
         print(f"== {group}: {figures['queries']} queries, start-goal >= "
