@@ -12,8 +12,10 @@ with probability at most ``1 - c``, whatever the edge. With N rollouts, k succes
 or 30/30 successes at threshold 0.85 (bounds 0.851, 0.905) and refuses it for 28/30 (0.803).
 
 Probe first. Refusing an edge needs only ``n - need + 1`` failures (``need`` = fewest successes
-the rule keeps), so every edge first runs that many of its rollouts (its probe); edges whose
-probe failed entirely are refused there, the others run their remaining rollouts. With keyed
+the rule keeps), so an edge whose straight segment the checker blocks (the agent would have to
+bend around an obstacle, or cannot make it at all) first runs that many of its rollouts (its
+probe), in the same batch as all the rollouts of the straight-free edges; edges whose probe
+failed entirely are refused there, the others run their remaining rollouts. With keyed
 noise a rollout's outcome depends on its key alone, so the verdicts and the kept edges' costs
 are those of running all N at once; refused edges (whose ``success_rate`` is only a lower
 bound anyway) cost a few rollouts instead of N. Candidate edges that the agent cannot fly at all
@@ -173,41 +175,48 @@ class PolicyRollout:
         return EdgeBatch(ok=ok, cost=np.where(ok, cost, np.inf), success_rate=rate)
 
     def _roll(self, a: np.ndarray, b: np.ndarray, salt: int) -> tuple[np.ndarray, np.ndarray]:
-        n = self.n_rollouts
+        n, m = self.n_rollouts, len(a)
         need = self.min_successes()
         probe = n - need + 1  # this many failures refuse an edge
         if self._keyed is None:
             self._keyed = bool(getattr(self.make_simulator(1), "keyed_noise", False))
+        all_rows = np.arange(m * n)  # row r: rollout r % n of edge r // n
         if not (self.probe and self._keyed and 0 < probe < n):
-            return self._roll_rollouts(a, b, salt, np.arange(n), np.zeros(len(a), np.int64))
-        wins, total_t = self._roll_rollouts(a, b, salt, np.arange(probe),
-                                            np.zeros(len(a), np.int64), totals=True)
-        alive = np.flatnonzero(wins > 0)  # a probe with no success refuses its edge
-        if alive.size:
-            more, more_t = self._roll_rollouts(a[alive], b[alive], salt, np.arange(probe, n),
-                                               probe - wins[alive], totals=True)
-            wins[alive] += more
-            total_t[alive] += more_t
+            wins, total_t = self._roll_rollouts(a, b, salt, all_rows, np.zeros(m, np.int64))
+        else:
+            # edges with a free straight segment are expected to pass: all their rollouts at
+            # once; the others (bent or hopeless) run their probe first, in the same batch
+            free = getattr(self.checker, "segments_free", None)
+            hard = ~free(a, b) if free is not None else np.ones(m, dtype=bool)
+            first = all_rows[~hard[all_rows // n] | (all_rows % n < probe)]
+            wins, total_t = self._roll_rollouts(a, b, salt, first, np.zeros(m, np.int64))
+            rest = np.flatnonzero(hard & (wins > 0))  # a probe with no success refuses
+            if rest.size:
+                rows = (rest[:, None] * n + np.arange(probe, n)[None, :]).reshape(-1)
+                more, more_t = self._roll_rollouts(a, b, salt, rows, probe - wins)
+                wins, total_t = wins + more, total_t + more_t
         cost = np.where(wins > 0, total_t / np.maximum(wins, 1), np.inf)
         return wins, cost
 
-    def _roll_rollouts(self, a: np.ndarray, b: np.ndarray, salt: int, which: np.ndarray,
-                       failed: np.ndarray, totals: bool = False
-                       ) -> tuple[np.ndarray, np.ndarray]:
-        """Run rollouts number ``which`` of every edge a[i] -> b[i] that already has
-        ``failed[i]`` failures; returns successes per edge and their mean time (or, with
-        ``totals``, their summed time)."""
-        n = len(which)
-        starts, goals = np.repeat(a, n, axis=0), np.repeat(b, n, axis=0)
-        total = len(starts)
+    def _roll_rollouts(self, a: np.ndarray, b: np.ndarray, salt: int, rows: np.ndarray,
+                       failed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Run the rollouts ``rows`` (row r: rollout ``r % N`` of edge ``r // N`` of
+        a[i] -> b[i]), each edge having ``failed[i]`` failures already; returns successes
+        and summed flight time (s) of the successful ones, per edge."""
+        n = self.n_rollouts
+        edge_of = rows // n
+        starts, goals = a[edge_of], b[edge_of]
+        total = len(rows)
+        wins, total_t = np.zeros(len(a), np.int64), np.zeros(len(a))
+        if total == 0:
+            return wins, total_t
         sim = self.make_simulator(total)
         if getattr(sim, "keyed_noise", False):
-            keys = edge_keys(self.seed, a, b, self.n_rollouts).reshape(len(a), -1)[:, which]
-            obs = sim.reset(starts, goals, None, keys=keys.reshape(-1))
+            keys = edge_keys(self.seed, a, b, n)[rows]
+            obs = sim.reset(starts, goals, None, keys=keys)
         else:
             obs = sim.reset(starts, goals, np.random.default_rng([self.seed, salt, len(a)]))
         can_drop = hasattr(sim, "select")
-        edge_of = np.repeat(np.arange(len(a)), n)
         # an edge is decided as soon as it has more failures than acceptance allows: its
         # other rollouts stop (their outcome cannot change the verdict)
         need = self.min_successes()
@@ -232,7 +241,7 @@ class PolicyRollout:
             lost = end & ~win
             if lost.any():
                 np.add.at(failures, edge_of[alive[lost]], 1)
-                hopeless = failures > self.n_rollouts - need
+                hopeless = failures > n - need
                 if hopeless.any():
                     cut = hopeless[edge_of[alive]] & ~finished[alive]
                     finished[alive[cut]] = True
@@ -243,10 +252,6 @@ class PolicyRollout:
                 alive, obs = alive[keep], obs[keep]
             elif finished[alive].all():
                 break
-        per_edge = success.reshape(len(a), n)
-        wins = per_edge.sum(axis=1)
-        total_t = np.where(per_edge, t_end.reshape(len(a), n), 0.0).sum(axis=1)
-        if totals:
-            return wins, total_t
-        cost = np.where(wins > 0, total_t / np.maximum(wins, 1), np.inf)
-        return wins, cost
+        np.add.at(wins, edge_of[success], 1)
+        np.add.at(total_t, edge_of[success], t_end[success])
+        return wins, total_t
