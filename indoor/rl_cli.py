@@ -15,6 +15,7 @@ from cargo_prm.cli_args import (
     positive_int,
 )
 from cargo_prm.errors import InputError
+from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
 
 
 def unit_fraction(text: str) -> float:
@@ -46,7 +47,8 @@ def add_rl_arguments(parser: argparse.ArgumentParser) -> None:
     d = RLPlannerConfig()
     parser.add_argument("--policy", type=Path,
                         help="diff-drive policy stem (.pt + .json; default: the shipped "
-                             "indoor/policies/diffdrive_nav)")
+                             "indoor/policies/diffdrive_edge, the agent trained for "
+                             "PRM-RL edges; diffdrive_nav: the 1-10 m agent)")
     parser.add_argument("--rollouts", type=positive_int, default=d.n_rollouts,
                         help=f"noisy rollouts per candidate edge (default {d.n_rollouts})")
     parser.add_argument("--threshold", type=unit_fraction, default=d.threshold,
@@ -94,13 +96,19 @@ def register(sub) -> None:
                      help="map (repeatable; default: the office map, then env1-3 together)")
     prm.add_argument("--queries", type=positive_int, default=100,
                      help="queries per map group (default 100)")
-    prm.add_argument("--seed", type=non_negative_int, default=0,
-                     help="seed of queries, roadmap nodes and noise (default 0)")
+    prm.add_argument("--seed", type=non_negative_int, default=PRM_REPORT_SEED,
+                     help="seed of queries, roadmap nodes and noise (default "
+                          f"{PRM_REPORT_SEED}, the report seed; {PRM_SELECTION_SEEDS} chose "
+                          "the settings)")
     prm.add_argument("--nodes", type=positive_int, help="roadmap nodes (default per map)")
     prm.add_argument("--connection-distance", type=positive_float,
                      help="roadmap connection distance, m (default per map)")
     prm.add_argument("--min-distance", type=positive_float, default=20.0,
                      help="least start-goal distance, m (default 20)")
+    prm.add_argument("--lazy-validation", choices=("large", "all", "none"), default="large",
+                     help="validate PRM-RL edges lazily (only those the queries' paths need) "
+                          "on large maps (default: the office), on all maps, or on none "
+                          "(every candidate edge, eagerly)")
     add_rl_arguments(prm)
     prm.add_argument("--json", type=Path, help="write the figures as JSON")
     add_quiet_argument(prm)
@@ -117,9 +125,11 @@ def _write_json(path: Path | None, data: dict) -> None:
 
 def run_eval_agent(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_agents, shipped_policies
 
     check_writable(args.json)
+    single_thread_torch()
     stems = args.policy or shipped_policies()
     if not stems:
         raise InputError("no policy given and none shipped in indoor/policies/")
@@ -141,9 +151,11 @@ def _f(x) -> str:
 
 def run_eval_prm(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_prm
 
     check_writable(args.json)
+    single_thread_torch()
     result = eval_prm(args, progress=progress_of(args))
     for group, figures in result["groups"].items():
         print(f"== {group}: {figures['queries']} queries, start-goal >= "
@@ -157,8 +169,9 @@ def run_eval_prm(args: argparse.Namespace) -> int:
                   f"{_f(m['mean_time_s']):>7}")
         for method in ("prm-sl", "prm-rl"):
             b = figures["roadmaps"][method]
+            what = "validated (lazily)" if b.get("validation") == "lazy" else "candidate"
             print(f"roadmap {method}: {b['nodes']} nodes, {b['edges']} of {b['candidates']} "
-                  f"candidate edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
+                  f"{what} edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
     if "table2" in result:
         t = result["table2"]
         print(f"== Table II query (3, 3) -> (23, 23) on {t['map']}, {t['runs']} noisy runs each")
@@ -173,3 +186,113 @@ def run_eval_prm(args: argparse.Namespace) -> int:
                       f"{t[f'shortening_{method}']:.1%}")
     _write_json(args.json, result)
     return 0
+
+
+# ----------------------------------------------------------------------------- plan: scale
+def add_scale_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--lazy``/``--eager``, ``--min-reliability``, ``--workers``, ``--ray-address`` of
+    ``plan --local-planner rl`` (the core's :mod:`cargo_prm.lazy` and
+    :mod:`cargo_prm.sharding`)."""
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lazy", action="store_true",
+                      help="rl: build the roadmap geometrically and roll out only the edges "
+                           "the query's best path needs, re-planning around rejected ones; "
+                           "verdicts are cached in the --roadmap file (default: --eager)")
+    mode.add_argument("--eager", action="store_true",
+                      help="rl: validate every candidate edge (default: on)")
+    parser.add_argument("--min-reliability", type=unit_fraction, metavar="P",
+                        help="rl: the fastest path whose success probability (product of the "
+                             "edges' success rates) is at least P (default: no floor)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, metavar="N",
+                       help="rl: validate edges on a local Ray with N workers (default: this "
+                            "process alone)")
+    where.add_argument("--ray-address", metavar="ADDR",
+                       help="rl: validate edges on the running Ray cluster at ADDR (HOST:PORT, "
+                            "ray://HOST:PORT or auto; default: none)")
+
+
+def check_scale_arguments(args: argparse.Namespace) -> None:
+    """The scale options go with ``--local-planner rl`` and ``--objective cost``."""
+    given = [name for name, on in (("--lazy", args.lazy), ("--eager", args.eager),
+                                   ("--min-reliability", args.min_reliability is not None),
+                                   ("--workers", args.workers is not None),
+                                   ("--ray-address", args.ray_address is not None)) if on]
+    if given and args.local_planner != "rl":
+        verb = "go" if len(given) > 1 else "goes"
+        raise InputError(f"{' and '.join(given)} {verb} with --local-planner rl")
+    if args.min_reliability is not None and args.objective != "cost":
+        raise InputError("--min-reliability asks for the fastest path above a floor: use it "
+                         "with --objective cost")
+
+
+def edge_estimate(world):
+    """Optimistic verdict of an unvalidated edge for the diff-drive agent: success rate 1 and
+    the time to the goal radius at the top speed plus three standard deviations of its speed
+    noise, at least one control step (no rollout is that fast in practice, so lazy and eager
+    queries agree)."""
+    from cargo_prm.lazy import EdgeEstimate
+    from indoor.prm_rl import ROLLOUT_TASK, robot_for
+
+    robot = robot_for(world)
+    return EdgeEstimate(speed=robot.v_max * (1.0 + 3.0 * robot.v_noise),
+                        goal_radius=ROLLOUT_TASK.goal_radius, min_cost=robot.dt)
+
+
+def rl_roadmap(args: argparse.Namespace, world, planner, settings: dict, progress):
+    """The PRM-RL roadmap of ``plan``: loaded from ``--roadmap`` with its cached verdicts or
+    built (geometrically with ``--lazy``, fully validated otherwise; a loaded roadmap with
+    unvalidated edges is completed unless ``--lazy``). ``settings`` holds ``nodes``,
+    ``connection_distance``, ``k``, ``seed`` and ``asked`` (the options given). Returns
+    ``(lazy roadmap, origin, build seconds)``."""
+    import time
+
+    from cargo_prm.lazy import LazyRoadmap, lazy_reuse_or_build
+
+    def build() -> LazyRoadmap:
+        from indoor.cli import rule_text
+
+        how = "geometric, edges validated by the queries" if args.lazy else \
+            "every candidate edge validated"
+        print(f"settings  {settings['nodes']} nodes, "
+              f"{rule_text(settings['connection_distance'], settings['k'])}, seed "
+              f"{settings['seed']}; building ({how}) ...", flush=True)
+        lazy = LazyRoadmap.build(world.space, planner, settings["nodes"],
+                                 estimate=edge_estimate(world),
+                                 connection_distance=settings["connection_distance"],
+                                 k=settings["k"], seed=settings["seed"], meta=world.meta(),
+                                 progress=progress)
+        if not args.lazy:
+            lazy.validate_all(planner, progress)
+        return lazy
+
+    lazy, origin, t_build = lazy_reuse_or_build(args.roadmap, planner, settings["asked"],
+                                                args.rebuild, build)
+    if not args.lazy and not lazy.complete:
+        t0 = time.perf_counter()
+        done = lazy.validate_all(planner, progress)
+        t_build += time.perf_counter() - t0
+        origin += f", {done:,} edges validated now"
+        if args.roadmap is not None:
+            lazy.save(args.roadmap)
+    origin += f"; {lazy.n_validated:,} of {lazy.n_candidates:,} candidate edges validated"
+    return lazy, origin, t_build
+
+
+def rl_query(args: argparse.Namespace, world, lazy, planner, start, goal, progress=None):
+    """Query the PRM-RL roadmap (validating the edges the path needs, if any are pending),
+    print what was validated and keep the new verdicts in ``--roadmap``."""
+    from cargo_prm.lazy import QueryStats, lazy_query
+
+    stats = QueryStats()
+    try:
+        return lazy_query(lazy, planner, start, goal, objective=args.objective,
+                          min_reliability=args.min_reliability, estimate=edge_estimate(world),
+                          smooth=args.smooth, stats=stats, progress=progress)
+    finally:
+        print(f"lazy      {stats.rounds} searches, {stats.validated_roadmap_edges} roadmap and "
+              f"{stats.validated_attach_edges} start/goal edges validated "
+              f"({stats.rejected} rejected); {lazy.n_validated:,} of {lazy.n_candidates:,} "
+              "candidate edges validated in all", flush=True)
+        if args.roadmap is not None and stats.validated_roadmap_edges:
+            lazy.save(args.roadmap)
