@@ -48,6 +48,7 @@ import numpy as np
 from cargo_prm.errors import InputError
 from cargo_prm.keyed_noise import keyed_normal, keyed_uniform, splitmix64
 from cargo_prm.rollout import PolicyRollout
+from cargo_prm.torch_policy import single_thread_torch  # noqa: F401 (the CLIs call it)
 from urban.conditions import CRUISE_SPEED, GUST_STD, GUST_TAU, condition_task
 from urban.dynamics import QuadLoadParams, hover_state
 from urban.rollout_checks import SweptVehicleCheck
@@ -449,16 +450,3 @@ def seed_keys(seed: int, n: int) -> np.ndarray:
                           ^ splitmix64(np.arange(n, dtype=np.uint64)))
 
 
-def single_thread_torch() -> None:
-    """Run torch on one intra-op and one inter-op thread (called once by the command line,
-    never by library code). The policy's forward passes are small (tens to thousands of rows
-    of 15 inputs through 256 x 256): torch's default of one thread per core then spends more
-    time handing work between threads than computing, and on a shared machine its spinning
-    threads contend with every other process (see the README's speed section)."""
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        torch.set_num_interop_threads(1)
-    except RuntimeError:  # already set, or parallel work already ran in this process
-        pass

@@ -42,7 +42,7 @@ def _one_torch_thread():
     import torch
 
     before = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the command line does (urban.prm_rl.single_thread_torch)
+    torch.set_num_threads(1)  # as the CLI does (cargo_prm.torch_policy.single_thread_torch)
     yield
     torch.set_num_threads(before)
 
