@@ -6,14 +6,19 @@
   the same agent and the same executive: straight at the goal ("rl-only"), along a PRM-SL path,
   along a PRM-RL path; plus the DDPG+PRM paper's Table II query (3, 3) -> (23, 23) on env2.
 
-Seeds: the figures in the README come from seed 0 (report seed); the training script selected
-its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
+Seeds: eval-agent's README figures come from seed 0 (:data:`indoor.agent_eval.REPORT_SEED`);
+the training script selected its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
+eval-prm's settings (the office roadmap's size, the handover's covered turn, which agent flies
+PRM-RL) were chosen while looking at seeds :data:`indoor.seeds.PRM_SELECTION_SEEDS`; its
+README figures come from :data:`indoor.seeds.PRM_REPORT_SEED`, never looked at before the
+report run.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +36,7 @@ from indoor.prm_rl import (
     make_sim_factory,
     robot_for,
 )
+from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS  # noqa: F401 (re-exported)
 from indoor.training_maps import TaskSampler
 from indoor.world import IndoorWorld
 
@@ -40,15 +46,17 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 # roadmap settings per map size: (nodes, connection distance m); the small maps use the
 # DDPG+PRM paper's 350 nodes and 3 m
 SMALL_ROADMAP = (350, 3.0)
-OFFICE_ROADMAP = (1000, 3.5)
+OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
+
 
 
 def shipped_policies() -> list[Path]:
     """The shipped agents to compare: every training candidate (``diffdrive_<algo>``; the best
-    of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone."""
+    of them also ships as ``diffdrive_nav``), or ``diffdrive_nav`` alone. The edge agents
+    (``diffdrive_edge*``, trained for PRM-RL's short hops) are judged by eval-prm instead."""
     stems = sorted(p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_*.pt")
-                   if p.stem != "diffdrive_nav")
+                   if p.stem != "diffdrive_nav" and not p.stem.startswith("diffdrive_edge"))
     return stems or [p.with_suffix("") for p in POLICY_DIR.glob("diffdrive_nav.pt")]
 
 
@@ -127,8 +135,11 @@ def _queries(world: IndoorWorld, n: int, min_distance: float, rng) -> tuple[np.n
 
 
 def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: int,
-                   distance: float, seed: int, progress=None):
-    """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats."""
+                   distance: float, seed: int, progress=None, lazy: bool = False):
+    """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats.
+
+    ``lazy``: the PRM-RL roadmap is geometric (a :class:`cargo_prm.lazy.LazyRoadmap`), its
+    edges validated by the queries (its stats then count the validated candidates only)."""
     from cargo_prm.roadmap import Roadmap
 
     t0 = time.perf_counter()
@@ -137,8 +148,16 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
     t_sl = time.perf_counter() - t0
     planner = make_rl_planner(world, policy, config)
     t1 = time.perf_counter()
+    meta = {**world.meta(), "policy": policy.name}
+    if lazy:
+        from cargo_prm.lazy import LazyRoadmap
+        rl = LazyRoadmap.build(world.space, planner, nodes, estimate=lazy_estimate(world),
+                               connection_distance=distance, seed=seed, meta=meta,
+                               progress=progress)
+        return sl, rl, planner, {"prm-sl": _stats(sl, t_sl), "lazy_geometric_s":
+                                 time.perf_counter() - t1}
     rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
-                       meta={**world.meta(), "policy": policy.name}, progress=progress)
+                       meta=meta, progress=progress)
     t_rl = time.perf_counter() - t1
     stats = {}
     for name, rm, secs in (("prm-sl", sl, t_sl), ("prm-rl", rl, t_rl)):
@@ -147,10 +166,44 @@ def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: i
                        "kept_share": rm.n_edges / cand if cand else 0.0, "build_s": secs,
                        "directed": rm.directed}
     stats["prm-rl"]["rollout_steps"] = planner.rollout_steps
+    stats["prm-rl"]["validation"] = "eager"
     # candidate pairs are undirected for PRM-SL and directed (twice as many) for PRM-RL:
     # the edges per node pair compare like with like
     stats["prm-rl"]["edges_per_sl_edge"] = (rl.n_edges / 2) / max(sl.n_edges, 1)
     return sl, rl, planner, stats
+
+
+def lazy_estimate(world: IndoorWorld):
+    """The lazy office roadmap's edge estimate: the agent's optimistic flight time
+    (:func:`indoor.rl_cli.edge_estimate`), candidates restricted to pairs whose straight
+    segment is free. Measured: with every pair within 3 m a candidate, a query whose goal the
+    agent cannot reach validates edge after edge through walls (several minutes per query on
+    6,000 nodes); restricted, PRM-RL on the office offers the agent only PRM-SL's pairs, so
+    its edges are a subset of PRM-SL's there (the eager small maps keep every pair)."""
+    from indoor.rl_cli import edge_estimate
+
+    return replace(edge_estimate(world), prefilter=True)
+
+
+def _stats(rm, secs: float) -> dict:
+    cand = int(rm.stats["candidates"])
+    return {"nodes": rm.n_nodes, "edges": rm.n_edges, "candidates": cand,
+            "kept_share": rm.n_edges / cand if cand else 0.0, "build_s": secs,
+            "directed": rm.directed}
+
+
+def lazy_stats(lazy, planner, sl_edges: int, seconds: float) -> dict:
+    """Figures of a lazily validated PRM-RL roadmap after its queries: ``candidates`` counts
+    the validated candidate edges (the only ones judged), ``build_s`` the geometric build plus
+    every query's validation."""
+    kept = int(np.count_nonzero(lazy.validated & lazy.ok))
+    judged = int(lazy.n_validated)
+    return {"nodes": lazy.base.n_nodes, "edges": kept, "candidates": judged,
+            "kept_share": kept / judged if judged else 0.0, "build_s": seconds,
+            "directed": lazy.base.directed, "validation": "lazy",
+            "geometric_candidates": int(lazy.n_candidates),
+            "rollout_steps": planner.rollout_steps,
+            "edges_per_sl_edge": None}  # judged edges only: no like-for-like ratio
 
 
 def _summarise(outcome, time_s, length, no_path) -> dict:
@@ -163,8 +216,11 @@ def _summarise(outcome, time_s, length, no_path) -> dict:
             "mean_time_s": float(time_s[ok].mean()) if ok.any() else None}
 
 
-def _plan_all(roadmap, planner, starts, goals, label: str, progress=None
+def _plan_all(roadmap, planner, starts, goals, label: str, progress=None, estimate=None
               ) -> list[np.ndarray | None]:
+    """Waypoints of each query's path (None: no path); a lazy roadmap validates as it goes
+    (``estimate``: its optimistic edge verdict)."""
+    from cargo_prm.lazy import LazyRoadmap, lazy_query
     from cargo_prm.progress import resolve
     from cargo_prm.query import query
 
@@ -172,7 +228,10 @@ def _plan_all(roadmap, planner, starts, goals, label: str, progress=None
     with resolve(progress).task(f"{label} queries", total=len(starts), unit="queries") as task:
         for s, g in zip(starts, goals, strict=True):
             try:
-                out.append(query(roadmap, planner, s, g).waypoints)
+                if isinstance(roadmap, LazyRoadmap):
+                    out.append(lazy_query(roadmap, planner, s, g, estimate=estimate).waypoints)
+                else:
+                    out.append(query(roadmap, planner, s, g).waypoints)
             except NoPathError:
                 out.append(None)
             task.update(1)
@@ -209,25 +268,36 @@ def eval_prm(args, progress=None) -> dict:
                  for i in range(len(maps))]
         per_method = {m: [] for m in ("rl-only", "prm-sl", "prm-rl")}
         roadmap_stats = []
+        turns: list[np.ndarray] = []
         for mi, (map_path, n) in enumerate(zip(maps, share, strict=True)):
             world = IndoorWorld.load(map_path)
             small = world.raw.width * world.raw.height < 2000.0
             nodes, distance = SMALL_ROADMAP if small else OFFICE_ROADMAP
             nodes = args.nodes or nodes
             distance = args.connection_distance or distance
+            lazy = args.lazy_validation == "all" or (args.lazy_validation == "large"
+                                                      and not small)
+            t_build = time.perf_counter()
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
-                                                    args.seed, progress=progress)
-            stats["map"] = shown_path(map_path)
-            roadmap_stats.append(stats)
+                                                    args.seed, progress=progress, lazy=lazy)
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
+            estimate = lazy_estimate(world)
             paths = {"rl-only": [np.stack([s, g]) for s, g in zip(starts, goals, strict=True)],
                      "prm-sl": _plan_all(sl, world.planner, starts, goals, "PRM-SL", progress),
-                     "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress)}
+                     "prm-rl": _plan_all(rl, planner, starts, goals, "PRM-RL", progress,
+                                         estimate)}
+            if lazy:  # the PRM-RL build time is the geometric build plus the validations
+                stats["prm-rl"] = lazy_stats(rl, planner, sl.n_edges,
+                                             time.perf_counter() - t_build
+                                             - stats["prm-sl"]["build_s"])
+            stats["map"] = shown_path(map_path)
+            roadmap_stats.append(stats)
             for method, p in paths.items():
                 per_method[method].append(_fly_method(world, policy, p, headings,
                                                       args.seed + mi))
+            turns.extend(path_turns(p) for p in paths["prm-rl"] if p is not None)
             if map_path.name == "env2.txt" and "table2" not in result:
                 result["table2"] = _table2(world, policy, sl, rl, planner, args.seed)
         figures: dict = {}
@@ -237,6 +307,14 @@ def eval_prm(args, progress=None) -> dict:
                                          np.concatenate([p["length"] for p in parts]),
                                          sum(p["no_path"] for p in parts))
         figures["queries"] = int(sum(share))
+        figures["paired_path_ratio"] = paired_path_ratios(per_method)
+        all_turns = np.concatenate(turns) if turns else np.empty(0)
+        figures["prm-rl_turns"] = {
+            "waypoints": int(all_turns.size),
+            "max_turn_covered_deg": math.degrees(config.handover.max_turn),
+            "share_beyond": float(np.mean(all_turns > config.handover.max_turn))
+            if all_turns.size else 0.0,
+            "max_deg": math.degrees(float(all_turns.max())) if all_turns.size else None}
         figures["roadmaps"] = {
             m: {"nodes": int(sum(s[m]["nodes"] for s in roadmap_stats)),
                 "edges": int(sum(s[m]["edges"] for s in roadmap_stats)),
@@ -245,12 +323,41 @@ def eval_prm(args, progress=None) -> dict:
                 / max(sum(s[m]["candidates"] for s in roadmap_stats), 1),
                 "build_s": float(sum(s[m]["build_s"] for s in roadmap_stats))}
             for m in ("prm-sl", "prm-rl")}
+        eager = all(s["prm-rl"].get("validation") == "eager" for s in roadmap_stats)
+        figures["roadmaps"]["prm-rl"]["validation"] = "eager" if eager else "lazy"
         figures["roadmaps"]["prm-rl"]["edges_per_sl_edge"] = (
             figures["roadmaps"]["prm-rl"]["edges"] / 2
-            / max(figures["roadmaps"]["prm-sl"]["edges"], 1))
+            / max(figures["roadmaps"]["prm-sl"]["edges"], 1)) if eager else None
         figures["per_map_roadmaps"] = roadmap_stats
         result["groups"][group] = figures
     return result
+
+
+def path_turns(path: np.ndarray) -> np.ndarray:
+    """Turn of a path at each interior waypoint, rad in [0, pi]: the angle between the leg
+    arriving there and the leg leaving it."""
+    legs = np.diff(np.asarray(path, dtype=float), axis=0)
+    if len(legs) < 2:
+        return np.empty(0)
+    heading = np.arctan2(legs[:, 1], legs[:, 0])
+    return np.abs(np.angle(np.exp(1j * np.diff(heading))))
+
+
+def paired_path_ratios(per_method: dict) -> dict:
+    """For each roadmap method: on the queries that both it and the agent alone flew to the
+    goal, the mean of (driven path along the roadmap) / (driven path of the agent alone) --
+    the DDPG+PRM paper's comparison (it reports the roadmap about 40 % shorter)."""
+    def cat(method: str, key: str) -> np.ndarray:
+        return np.concatenate([p[key] for p in per_method[method]])
+
+    alone_ok, alone_len = cat("rl-only", "outcome") == 1, cat("rl-only", "length")
+    out = {}
+    for method in ("prm-sl", "prm-rl"):
+        both = alone_ok & (cat(method, "outcome") == 1)
+        ratio = cat(method, "length")[both] / alone_len[both]
+        out[method] = {"queries": int(both.sum()),
+                       "mean_ratio": float(ratio.mean()) if both.any() else None}
+    return out
 
 
 def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:

@@ -15,6 +15,7 @@ from cargo_prm.cli_args import (
     positive_int,
 )
 from cargo_prm.errors import InputError
+from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
 
 
 def unit_fraction(text: str) -> float:
@@ -46,7 +47,8 @@ def add_rl_arguments(parser: argparse.ArgumentParser) -> None:
     d = RLPlannerConfig()
     parser.add_argument("--policy", type=Path,
                         help="diff-drive policy stem (.pt + .json; default: the shipped "
-                             "indoor/policies/diffdrive_nav)")
+                             "indoor/policies/diffdrive_edge, the agent trained for "
+                             "PRM-RL edges; diffdrive_nav: the 1-10 m agent)")
     parser.add_argument("--rollouts", type=positive_int, default=d.n_rollouts,
                         help=f"noisy rollouts per candidate edge (default {d.n_rollouts})")
     parser.add_argument("--threshold", type=unit_fraction, default=d.threshold,
@@ -94,13 +96,19 @@ def register(sub) -> None:
                      help="map (repeatable; default: the office map, then env1-3 together)")
     prm.add_argument("--queries", type=positive_int, default=100,
                      help="queries per map group (default 100)")
-    prm.add_argument("--seed", type=non_negative_int, default=0,
-                     help="seed of queries, roadmap nodes and noise (default 0)")
+    prm.add_argument("--seed", type=non_negative_int, default=PRM_REPORT_SEED,
+                     help="seed of queries, roadmap nodes and noise (default "
+                          f"{PRM_REPORT_SEED}, the report seed; {PRM_SELECTION_SEEDS} chose "
+                          "the settings)")
     prm.add_argument("--nodes", type=positive_int, help="roadmap nodes (default per map)")
     prm.add_argument("--connection-distance", type=positive_float,
                      help="roadmap connection distance, m (default per map)")
     prm.add_argument("--min-distance", type=positive_float, default=20.0,
                      help="least start-goal distance, m (default 20)")
+    prm.add_argument("--lazy-validation", choices=("large", "all", "none"), default="large",
+                     help="validate PRM-RL edges lazily (only those the queries' paths need) "
+                          "on large maps (default: the office), on all maps, or on none "
+                          "(every candidate edge, eagerly)")
     add_rl_arguments(prm)
     prm.add_argument("--json", type=Path, help="write the figures as JSON")
     add_quiet_argument(prm)
@@ -117,9 +125,11 @@ def _write_json(path: Path | None, data: dict) -> None:
 
 def run_eval_agent(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_agents, shipped_policies
 
     check_writable(args.json)
+    single_thread_torch()
     stems = args.policy or shipped_policies()
     if not stems:
         raise InputError("no policy given and none shipped in indoor/policies/")
@@ -141,9 +151,11 @@ def _f(x) -> str:
 
 def run_eval_prm(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
+    from cargo_prm.torch_policy import single_thread_torch
     from indoor.evaluation import eval_prm
 
     check_writable(args.json)
+    single_thread_torch()
     result = eval_prm(args, progress=progress_of(args))
     for group, figures in result["groups"].items():
         print(f"== {group}: {figures['queries']} queries, start-goal >= "
@@ -157,8 +169,9 @@ def run_eval_prm(args: argparse.Namespace) -> int:
                   f"{_f(m['mean_time_s']):>7}")
         for method in ("prm-sl", "prm-rl"):
             b = figures["roadmaps"][method]
+            what = "validated (lazily)" if b.get("validation") == "lazy" else "candidate"
             print(f"roadmap {method}: {b['nodes']} nodes, {b['edges']} of {b['candidates']} "
-                  f"candidate edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
+                  f"{what} edges kept ({b['kept_share']:.1%}), build {b['build_s']:.1f} s")
     if "table2" in result:
         t = result["table2"]
         print(f"== Table II query (3, 3) -> (23, 23) on {t['map']}, {t['runs']} noisy runs each")
