@@ -36,6 +36,7 @@ from typing import Protocol
 import numpy as np
 
 from cargo_prm.collision import CollisionChecker
+from cargo_prm.errors import InputError
 from cargo_prm.keyed_noise import edge_keys
 from cargo_prm.local_planner import EdgeBatch
 from cargo_prm.space import Space
@@ -69,6 +70,17 @@ class BatchPolicy(Protocol):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """(B, k) observations -> (B, m) actions."""
         ...
+
+
+def check_rule(n_rollouts: int, threshold: float, confidence: float | None) -> None:
+    """Raise :class:`InputError` unless N, the threshold and the confidence level make an
+    acceptance rule (the ``--rollouts``, ``--threshold`` and ``--confidence`` options)."""
+    if n_rollouts < 1:
+        raise InputError(f"--rollouts must be at least 1, got {n_rollouts}")
+    if not (0.0 < threshold <= 1.0):
+        raise InputError(f"--threshold must lie in (0, 1], got {threshold}")
+    if confidence is not None and not (0.5 <= confidence < 1.0):
+        raise InputError(f"confidence must lie in [0.5, 1), got {confidence}")
 
 
 def lower_confidence_bound(successes: np.ndarray, trials: int, confidence: float) -> np.ndarray:

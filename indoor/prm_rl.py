@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from cargo_prm.errors import InputError
-from cargo_prm.rollout import PolicyRollout
+from cargo_prm.rollout import PolicyRollout, check_rule
 from cargo_prm.torch_policy import TorchPolicy
 from indoor.diffdrive import DiffDriveParams, LidarConfig
 from indoor.nav_sim import DiffDriveSim, Handover, NavTask, check_policy_fits
@@ -56,12 +56,7 @@ class RLPlannerConfig:
     handover: Handover = Handover()
 
     def __post_init__(self) -> None:
-        if self.n_rollouts < 1:
-            raise InputError(f"--rollouts must be at least 1, got {self.n_rollouts}")
-        if not (0.0 < self.threshold <= 1.0):
-            raise InputError(f"--threshold must lie in (0, 1], got {self.threshold}")
-        if self.confidence is not None and not (0.5 <= self.confidence < 1.0):
-            raise InputError(f"confidence must lie in [0.5, 1), got {self.confidence}")
+        check_rule(self.n_rollouts, self.threshold, self.confidence)
 
 
 def robot_for(world: IndoorWorld) -> DiffDriveParams:

@@ -55,6 +55,31 @@ def training_seeds(args: argparse.Namespace) -> list[int]:
             + [CHAINED_SEED + 2 * r + k for r in range(args.chained_rounds) for k in (0, 1)])
 
 
+
+def regress_onto_labels(actor, optimizer, generator, sets, epochs: int,
+                        intervention_weight: float) -> None:
+    """Fit ``actor`` to the labelled corrections ``sets`` (shield or chained distillation):
+    ``epochs`` passes of 256-sample minibatches in ``generator``'s order, squared error
+    weighted by 1 + ``intervention_weight`` where the shield intervened; labels clipped to
+    +-0.97. Leaves the actor in eval mode."""
+    import torch
+
+    obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
+    label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),
+                            dtype=torch.float32)
+    weight = torch.as_tensor(1.0 + intervention_weight * np.concatenate(
+        [c.intervened for c in sets]), dtype=torch.float32)
+    actor.train()
+    for _ in range(epochs):
+        order = torch.randperm(len(obs), generator=generator)
+        for start in range(0, len(obs), 256):
+            idx = order[start:start + 256]
+            loss = (weight[idx] * ((actor(obs[idx]) - label[idx]) ** 2).sum(1)).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    actor.eval()
+
 def evaluate(act, n_tasks: int = 200, seed: int = SELECTION_SEED,
              task: TaskConfig | None = None):
     """Fly ``n_tasks`` seeded tasks in one batch; success rate, violations, mean time."""
@@ -345,21 +370,8 @@ def distill_shield(best: dict, history: list[dict], args, hidden: list[int]) -> 
         sets.append(collect_shield_corrections(policy, args.shield_flights, TaskConfig(),
                                                seed=SHIELD_SEED + r))
         steps += len(sets[-1].obs)
-        obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
-        label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),
-                                dtype=torch.float32)
-        weight = torch.as_tensor(1.0 + args.shield_weight * np.concatenate(
-            [c.intervened for c in sets]), dtype=torch.float32)
-        actor.train()
-        for _ in range(args.shield_epochs):
-            order = torch.randperm(len(obs), generator=generator)
-            for start in range(0, len(obs), 256):
-                idx = order[start:start + 256]
-                loss = (weight[idx] * ((actor(obs[idx]) - label[idx]) ** 2).sum(1)).mean()
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
-        actor.eval()
+        regress_onto_labels(actor, optimizer, generator, sets, args.shield_epochs,
+                            args.shield_weight)
         stats = evaluate(policy.act, n_tasks=args.eval_tasks)
         row = {"steps": steps, "minutes": (time.time() - t0) / 60, "stage": "shield",
                "train_success": sets[-1].success_rate, **stats,
@@ -429,21 +441,8 @@ def chained_distill(best: dict, history: list[dict], args, hidden: list[int]) ->
         sets.append(collect_shield_corrections(policy, args.chained_flights, task,
                                                seed=CHAINED_SEED + 2 * r, full_tasks=True))
         steps += len(sets[-1].obs)
-        obs = torch.as_tensor(np.concatenate([c.obs for c in sets]), dtype=torch.float32)
-        label = torch.as_tensor(np.clip(np.concatenate([c.label for c in sets]), -0.97, 0.97),
-                                dtype=torch.float32)
-        weight = torch.as_tensor(1.0 + args.shield_weight * np.concatenate(
-            [c.intervened for c in sets]), dtype=torch.float32)
-        actor.train()
-        for _ in range(args.chained_epochs):
-            order = torch.randperm(len(obs), generator=generator)
-            for start in range(0, len(obs), 256):
-                idx = order[start:start + 256]
-                loss = (weight[idx] * ((actor(obs[idx]) - label[idx]) ** 2).sum(1)).mean()
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
-        actor.eval()
+        regress_onto_labels(actor, optimizer, generator, sets, args.chained_epochs,
+                            args.shield_weight)
         row = {"steps": steps, "minutes": (time.time() - t0) / 60, "stage": "chained",
                "round": r + 1, "train_success": sets[-1].success_rate,
                "shield_interventions": float(sets[-1].intervened.mean()),

@@ -47,7 +47,7 @@ import numpy as np
 
 from cargo_prm.errors import InputError
 from cargo_prm.keyed_noise import keyed_normal, keyed_uniform, splitmix64
-from cargo_prm.rollout import PolicyRollout
+from cargo_prm.rollout import PolicyRollout, check_rule
 from cargo_prm.torch_policy import single_thread_torch  # noqa: F401 (the CLIs call it)
 from urban.conditions import CRUISE_SPEED, GUST_STD, GUST_TAU, condition_task
 from urban.dynamics import QuadLoadParams, hover_state
@@ -364,12 +364,7 @@ class RLPlannerConfig:
     max_batch: int = 8192
 
     def __post_init__(self) -> None:
-        if self.n_rollouts < 1:
-            raise InputError(f"--rollouts must be at least 1, got {self.n_rollouts}")
-        if not (0.0 < self.threshold <= 1.0):
-            raise InputError(f"--threshold must lie in (0, 1], got {self.threshold}")
-        if self.confidence is not None and not (0.5 <= self.confidence < 1.0):
-            raise InputError(f"confidence must lie in [0.5, 1), got {self.confidence}")
+        check_rule(self.n_rollouts, self.threshold, self.confidence)
         if not self.max_distance > 0:
             raise InputError("the longest edge must be positive")
 

@@ -26,3 +26,15 @@ def city_scene():
                       (0, 0, 0, 20, 20, 20),
                       (40, -50, 0, 40.1, 50, 60),
                       (-60, 30, 0, -20, 60, 35)])
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Torch on one thread for the module, as the PRM-RL command lines run it
+    (:func:`cargo_prm.torch_policy.single_thread_torch`)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -37,15 +37,7 @@ def _world(boxes=None, band=BAND):
     return UrbanWorld(scene, checker, StraightLine(checker.space(), checker), {})
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the CLI does (cargo_prm.torch_policy.single_thread_torch)
-    yield
-    torch.set_num_threads(before)
-
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 @pytest.fixture(scope="module")
 def world():

@@ -12,16 +12,7 @@ from cargo_prm.missions import read_mission
 from cargo_prm.roadmap import Roadmap
 from tests.cli_helpers import one_line, run
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)  # as the CLI does (cargo_prm.torch_policy.single_thread_torch)
-    yield
-    torch.set_num_threads(before)
-
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 @pytest.fixture(scope="module")
 def small_scene(tmp_path_factory):
