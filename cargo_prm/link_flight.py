@@ -60,10 +60,28 @@ class FlightControl:
         """MAV_CMD_NAV_TAKEOFF to ``altitude`` metres above home (GUIDED, armed)."""
         m = self.mavutil.mavlink
         result = self.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
-        if result != m.MAV_RESULT_ACCEPTED:
+        if result != m.MAV_RESULT_ACCEPTED and not self._climbing_anyway():
             said = self.last_text()
             raise LinkError(f"the vehicle refused to take off (MAV_RESULT {result}"
                             + (f", {said!r})" if said else ")"))
+
+    def _climbing_anyway(self, window: float = 3.0, climb: float = 0.3) -> bool:
+        """After a refused take-off: does the vehicle take off all the same within ``window``
+        vehicle seconds (landed state TAKEOFF or IN_AIR, or ``climb`` metres up)? On a lossy
+        link the first MAV_CMD_NAV_TAKEOFF may be carried out with its ACK lost; ArduCopter
+        then refuses the retry (it is no longer on the ground) with MAV_RESULT_FAILED."""
+        m = self.mavutil.mavlink
+        first = self.last_position
+        base = first["alt_rel"] if first is not None else 0.0
+        end = self.vehicle_time() + window
+        while self.vehicle_time() < end and self.armed:
+            if self.landed_state in (m.MAV_LANDED_STATE_TAKEOFF, m.MAV_LANDED_STATE_IN_AIR):
+                return True
+            pos = self.last_position
+            if pos is not None and pos["alt_rel"] - base >= climb:
+                return True
+            self.recv(("GLOBAL_POSITION_INT", "HEARTBEAT", "EXTENDED_SYS_STATE"), 0.2)
+        return False
 
     def wait_airborne(self, climb: float = 1.0, window: float | None = None) -> bool:
         """Until the vehicle is ``climb`` metres above home (True) or has disarmed / the
