@@ -530,16 +530,6 @@ def lazy_reuse_or_build(path: FilePath | None, planner: LocalPlanner, asked: dic
     Returns:
         the roadmap, where it came from and the build time in seconds (0 when loaded).
     """
-    from cargo_prm.roadmap_reuse import load_for_reuse
+    from cargo_prm.roadmap_reuse import reuse_or_build
 
-    plain = load_for_reuse(path, planner, asked, rebuild) if path is not None else None
-    if plain is not None:
-        return LazyRoadmap.load(path), f"loaded from {path}", 0.0
-    t0 = time.perf_counter()
-    lazy = build()
-    t_build = time.perf_counter() - t0
-    origin = "built"
-    if path is not None:
-        lazy.save(path)
-        origin += f", saved to {path}"
-    return lazy, origin, t_build
+    return reuse_or_build(path, planner, asked, rebuild, build, load=LazyRoadmap.load)

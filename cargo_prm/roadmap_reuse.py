@@ -82,10 +82,13 @@ def load_for_reuse(path: Path, planner: LocalPlanner, asked: dict, rebuild: bool
 
 
 def reuse_or_build(path: Path | None, planner: LocalPlanner, asked: dict, rebuild: bool,
-                   build: Callable[[], Roadmap]) -> tuple[Roadmap, str, float]:
+                   build: Callable[[], Roadmap], load: Callable | None = None
+                   ) -> tuple[Roadmap, str, float]:
     """The roadmap of a planning command: ``path``'s when it can serve (:func:`load_for_reuse`),
     else ``build()``, saved to ``path`` when one is given (a roadmap is valid whatever the query
-    finds: it is saved at once and kept on no path).
+    finds: it is saved at once and kept on no path). ``load(path)``: how a file that can serve
+    is read into the returned object (default: the checked plain roadmap itself; a lazy
+    roadmap reads its cached verdicts too). ``build()``'s result needs only a ``save(path)``.
 
     Returns:
         the roadmap, where it came from (for the command's ``roadmap`` line) and the build time
@@ -93,7 +96,7 @@ def reuse_or_build(path: Path | None, planner: LocalPlanner, asked: dict, rebuil
     """
     roadmap = load_for_reuse(path, planner, asked, rebuild) if path is not None else None
     if roadmap is not None:
-        return roadmap, f"loaded from {path}", 0.0
+        return (roadmap if load is None else load(path)), f"loaded from {path}", 0.0
     t0 = time.perf_counter()
     roadmap = build()
     t_build = time.perf_counter() - t0
