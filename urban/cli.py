@@ -161,6 +161,9 @@ def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rollout-seed", type=non_negative_int,
                         help="with rl: seed of the rollouts' noise and hand-over states "
                         "(default 0)")
+    from urban.prm_rl_cli import add_rl_scale_arguments
+
+    add_rl_scale_arguments(parser)
 
 
 def rl_planner(args: argparse.Namespace, world, progress=None):
@@ -174,23 +177,31 @@ def rl_planner(args: argparse.Namespace, world, progress=None):
         if given:
             raise InputError(f"{', '.join(given)} only apply with --local-planner rl")
         return None
-    from urban.prm_rl import RLPlannerConfig, UrbanRollout, load_agent, single_thread_torch
+    from urban.prm_rl import (
+        DEFAULT_RL_CONNECTION,
+        MAX_EDGE,
+        RLPlannerConfig,
+        UrbanRollout,
+        load_agent,
+        single_thread_torch,
+    )
 
+    reach = MAX_EDGE if args.k else (args.connection_distance or DEFAULT_RL_CONNECTION)
+    if reach > MAX_EDGE:
+        raise InputError(f"--connection-distance {reach:g} is longer than the {MAX_EDGE:g} m "
+                         "the swing-free agent was validated on; give at most that with "
+                         "--local-planner rl")
     single_thread_torch()
     config = RLPlannerConfig(n_rollouts=args.rollouts or 20,
                              threshold=0.9 if args.threshold is None else args.threshold,
-                             seed=args.rollout_seed or 0)
+                             seed=args.rollout_seed or 0, max_distance=reach)
     agent = load_agent(args.policy, shield=not args.no_shield)
     return UrbanRollout(world, agent, config)
 
 
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
-    from cargo_prm.missions import write_mission
     from cargo_prm.outputs import OutputFiles
-    from cargo_prm.query import query
-    from cargo_prm.roadmap import Roadmap
-    from cargo_prm.roadmap_reuse import reuse_or_build
     from urban.collision import AltitudeBand
     from urban.world import UrbanWorld
 
@@ -219,12 +230,34 @@ def run_plan(args: argparse.Namespace) -> int:
     _check_endpoint(world, goal, "goal")
     land_z = _check_flown_ends(world, start, goal, args)
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
+    from urban.prm_rl_cli import check_rl_scale_arguments
+
+    check_rl_scale_arguments(args)
     rl = rl_planner(args, world)
-    planner = world.planner if rl is None else rl.for_query(start, goal)
+    planner, release = world.planner, (lambda: None)
     if rl is not None:
+        from cargo_prm.sharding import sharded
+
         print(f"planner   PRM-RL: {rl.n_rollouts} rollouts per edge, kept at >= "
               f"{rl.threshold:g} success, edges up to {rl.max_distance:g} m, agent {rl.agent.name}",
               flush=True)
+        # configured for this query first: a sharded planner ships a copy to its workers
+        planner, release = sharded(rl.for_query(start, goal), args.workers, args.ray_address)
+    try:
+        return _plan_with(args, world, rl, planner, start, goal, land_z, outputs, progress,
+                          t_scene)
+    finally:
+        release()
+
+
+def _plan_with(args, world, rl, planner, start, goal, land_z, outputs, progress,
+               t_scene: float) -> int:
+    """``run_plan`` once the planner is chosen: roadmap, query, mission, picture."""
+    from cargo_prm.missions import write_mission
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from cargo_prm.roadmap_reuse import reuse_or_build
+
     with outputs:
         def build() -> Roadmap:
             default = DEFAULT_CONNECTION_DISTANCE if rl is None else rl.max_distance
@@ -235,16 +268,36 @@ def run_plan(args: argparse.Namespace) -> int:
             return Roadmap.build(world.space, planner, nodes, connection_distance=distance,
                                  k=args.k, seed=seed, meta=world.meta(), progress=progress)
 
-        roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, _asked(args),
-                                                  args.rebuild, build)
+        lazy = None
+        if rl is None:
+            roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, _asked(args),
+                                                      args.rebuild, build)
+        else:  # PRM-RL: verdicts per candidate edge, lazy or eager (urban.prm_rl_cli)
+            from urban.prm_rl_cli import rl_roadmap, validation_of
+
+            nodes = args.nodes or DEFAULT_NODES
+            lazy, origin, t_build = rl_roadmap(world, planner, {
+                "nodes": nodes, "connection_distance": None if args.k else
+                (args.connection_distance or rl.max_distance), "k": args.k,
+                "seed": args.seed or 0, "asked": _asked(args)},
+                validation_of(args, nodes), args.roadmap, args.rebuild, progress)
+            roadmap = lazy.validated_roadmap()
         info = roadmap.summary()
         rule = _rule(info["connection_distance"], info["k"])
         print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
               f"components, {rule} ({origin})", flush=True)
         t2 = time.perf_counter()
         try:
-            path = query(roadmap, planner, start, goal, smooth=args.smooth,
-                         objective=args.objective)
+            if lazy is None:
+                path = query(roadmap, planner, start, goal, smooth=args.smooth,
+                             objective=args.objective)
+            else:
+                from urban.prm_rl_cli import rl_query
+
+                path = rl_query(lazy, planner, start, goal, objective=args.objective,
+                                min_reliability=args.min_reliability, smooth=args.smooth,
+                                roadmap_file=args.roadmap, progress=progress)
+                roadmap = lazy.validated_roadmap()
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "

@@ -16,12 +16,13 @@ validation) and :class:`cargo_prm.executive.Executive` (path following) both dri
 * Conditions (:class:`RolloutConditions`, defaults): the swing-free evaluation's baseline
   noise (sensor, actuation, bias) with a steady wind up to 1.5 m/s plus the ``wind-gusts``
   condition's Ornstein-Uhlenbeck gusts (0.75 m/s, 2 s), the nominal load, the 10-degree
-  bound, the 25 s leg time-out.
+  bound, leg time-outs by the leg's length (20 s + 1 s per 1.5 m).
 * Starts: a rollout from the mission's start (``origins``) starts at rest, as the executive
   does there. Any other rollout starts in motion (at rest with probability ``rest_share``,
   default 0: a roadmap node is never a path's first point), in a state drawn from a pool of
   **hand-over states**: the agent itself, in the same noise, flies ``pool_size`` pass-through
-  hops of 4-15 m (random directions as the training goals) from rest, and each state is taken
+  hops of 4 m up to the planner's longest edge (at least 15 m; random directions as the
+  training goals) from rest, and each state is taken
   at the control step the waypoint's 1 m radius is entered - what the executive hands over at
   a switch, including where inside the radius that happens (the rollout starts that far from
   the node: with the agent's climbing arcs, a start up to 1 m higher matters next to a
@@ -54,8 +55,15 @@ from urban.dynamics import QuadLoadParams, hover_state
 from urban.rollout_checks import SweptVehicleCheck
 from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
 
-POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool
-VERSION = 2  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
+POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool of 15 m edges (the least and
+# the default most; a planner with longer edges flies hops up to its own max_distance)
+MAX_EDGE = 60.0  # m, the longest edge the agent was validated on (issue 10's long-hops)
+DEFAULT_RL_CONNECTION = 60.0  # m, PRM-RL's default connection distance (README, issue 11)
+ESTIMATE_SPEED = 4.0  # m/s, an edge speed the agent was never seen to reach (lazy estimate;
+# largest measured (length - 2 m) / time 3.1 m/s over 600 hops of 4-60 m: tools/urban_edge_speed.py)
+ESTIMATE_RADIUS = 2.0  # m, a leg's length it need not fly: a moving start up to 1 m from its
+# node (inside the previous waypoint's radius) plus the 1 m pass-through radius
+VERSION = 3  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
 # rules is rebuilt, not reused)
 
 
@@ -106,7 +114,10 @@ class RolloutConditions:
         rest_share: share of rollouts (not from the mission's start) that start at rest (0: a
             roadmap node is never a path's first point, the query's start is).
         pool_size: hand-over states flown for the moving starts.
-        time_limit: leg time-out, s.
+        time_limit: leg time-out of a leg of length 0, s.
+        limit_speed: the leg time-out grows by one second per ``limit_speed`` metres of the
+            leg's length (m/s): ``time_limit + length / limit_speed``, 30 s for 15 m, 60 s for
+            60 m (the long-hops condition's limit).
         noisy: sensor and actuation noise and wind (False: none of them).
     """
 
@@ -114,7 +125,8 @@ class RolloutConditions:
     gust_std: float = GUST_STD
     rest_share: float = 0.0
     pool_size: int = 256
-    time_limit: float = 25.0
+    time_limit: float = 20.0
+    limit_speed: float = 1.5
     noisy: bool = True
 
     def __post_init__(self) -> None:
@@ -122,15 +134,22 @@ class RolloutConditions:
             raise InputError("wind and gust speeds must be 0 m/s or more")
         if not 0.0 <= self.rest_share <= 1.0:
             raise InputError(f"rest share must lie in [0, 1], got {self.rest_share}")
-        if self.pool_size < 1 or not self.time_limit > 0:
+        if self.pool_size < 1 or not self.time_limit > 0 or not self.limit_speed > 0:
             raise InputError("the hand-over pool needs a state and the legs a time limit")
+
+    def leg_limit(self, length: np.ndarray) -> np.ndarray:
+        """Leg time-outs (s) of legs ``length`` (m) long (class docstring)."""
+        return self.time_limit + np.asarray(length, dtype=float) / self.limit_speed
 
     def task(self, base: TaskConfig | None = None) -> TaskConfig:
         """The simulator's task: the evaluation's baseline with these winds, every goal
-        pass-through unless told otherwise, the agent's observed band extras on."""
+        pass-through unless told otherwise, the agent's observed band extras on. Its
+        ``time_limit`` is that of the longest hop the training task knew (60 m);
+        :class:`SlungLoadBatch` times each leg out by its own length instead."""
         task = condition_task("baseline", base=base)
         return replace(task, wind_max=self.wind_max, gust_std=self.gust_std, gust_tau=GUST_TAU,
-                       time_limit=self.time_limit, noisy=self.noisy, cruise_speed=CRUISE_SPEED)
+                       time_limit=float(self.leg_limit(MAX_EDGE)), noisy=self.noisy,
+                       cruise_speed=CRUISE_SPEED)
 
 
 def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParams,
@@ -140,7 +159,8 @@ def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParam
     executive switches), from seed ``seed`` alone. Hops that fail are
     flown again with fresh waypoints (at most 20 rounds)."""
     task = replace(conditions.task(), pass_fraction=1.0, min_distance=hop[0],
-                   max_distance=hop[1], dwell=0.0)
+                   max_distance=hop[1], dwell=0.0,
+                   time_limit=float(conditions.leg_limit(hop[1])))
     rng = np.random.default_rng([int(seed), 0x48414E44])
     n = conditions.pool_size
     out = np.empty((0, 15))
@@ -201,7 +221,10 @@ class SlungLoadBatch:
         self.params = params or QuadLoadParams()
         self.conditions = conditions or RolloutConditions()
         self.task = self.conditions.task()
-        self.sim = SwingFreeSim(batch, self.params, self.task, record_substeps=True)
+        # legs time out by their length here (``limit``), not at the task's one limit
+        self.sim = SwingFreeSim(batch, self.params, replace(self.task, time_limit=np.inf),
+                                record_substeps=True)
+        self.limit = np.full(batch, self.task.time_limit)
         self.check = check
         self.pool = pool
         self.origins = None if origins is None else np.atleast_2d(origins)
@@ -246,6 +269,7 @@ class SlungLoadBatch:
         tasks = Tasks(goals - starts, states, pass_through, *self._band(starts),
                       np.full(b, np.nan), np.full(b, np.nan))
         obs = self.sim.reset(starts, goals, rng, tasks=tasks)
+        self.limit = self.conditions.leg_limit(np.linalg.norm(goals - starts, axis=1))
         self.clock = np.zeros(b)
         self.collided = np.zeros(b, dtype=bool)
         self.out_of_band = np.zeros(b, dtype=bool)
@@ -255,7 +279,8 @@ class SlungLoadBatch:
         return obs
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        obs, _, success, violation, truncated = self.sim.step(actions)
+        obs, _, success, violation, _ = self.sim.step(actions)
+        truncated = (self.sim.t >= self.limit - 1e-9) & ~violation & ~success
         self.clock += self.task.control_dt
         if self.check is not None:
             free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable)
@@ -300,7 +325,7 @@ class SlungLoadBatch:
         sim.batch = len(keep)
         if isinstance(sim.rng, KeyedGenerator):
             sim.rng.select(keep)
-        for name in ("clock", "collided", "out_of_band", "started_free"):
+        for name in ("clock", "collided", "out_of_band", "started_free", "limit"):
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
@@ -316,6 +341,8 @@ class SlungLoadBatch:
         finals = None if self.finals is None else self.finals[idx]
         sim.pass_through[idx] = ~self._delivery(goals, finals)
         sim.t[idx] = 0.0
+        self.limit[idx] = self.conditions.leg_limit(
+            np.linalg.norm(goals - sim.state[idx, 0:3], axis=1))
         sim.prev_dist[idx] = np.linalg.norm(goals - sim.state[idx, 0:3], axis=1)
         sim.since[idx] = np.nan
         sim.entry_swing[idx] = np.nan
@@ -351,7 +378,8 @@ class RLPlannerConfig:
         n_rollouts: rollouts per candidate edge (N).
         threshold: minimum success rate (of its lower confidence bound where ``confidence``).
         confidence: one-sided Clopper-Pearson level; None = bare fraction (PRM-RL's rule).
-        max_distance: longest edge offered to the agent, m (its training range is 2-15 m).
+        max_distance: longest edge offered to the agent, m (at most :data:`MAX_EDGE`, the
+            range it was validated on; the hand-over pool flies hops up to it).
         seed: seed of the rollouts' noise and of the hand-over pool.
         max_batch: robots simulated at once.
     """
@@ -359,14 +387,15 @@ class RLPlannerConfig:
     n_rollouts: int = 20
     threshold: float = 0.9
     confidence: float | None = None
-    max_distance: float = 15.0
+    max_distance: float = DEFAULT_RL_CONNECTION
     seed: int = 0
     max_batch: int = 8192
 
     def __post_init__(self) -> None:
         check_rule(self.n_rollouts, self.threshold, self.confidence)
-        if not self.max_distance > 0:
-            raise InputError("the longest edge must be positive")
+        if not 0 < self.max_distance <= MAX_EDGE:
+            raise InputError(f"the longest edge must be positive and at most {MAX_EDGE:g} m "
+                             "(the agent's validated range)")
 
 
 def load_agent(stem: str | Path | None = None, shield: bool = True):
@@ -415,7 +444,9 @@ class UrbanRollout(PolicyRollout):
     def pool(self) -> np.ndarray:
         """The hand-over states (flown once, on first use)."""
         if self._pool is None:
-            self._pool = handover_states(self.agent, self.conditions, self.params, self.seed)
+            hop = (POOL_HOP[0], max(POOL_HOP[1], self.max_distance))
+            self._pool = handover_states(self.agent, self.conditions, self.params, self.seed,
+                                         hop)
         return self._pool
 
     def _make_sim(self, batch: int) -> SlungLoadBatch:

@@ -35,8 +35,8 @@ def small_scene(tmp_path_factory):
 
 def _plan(capsys, scene, tmp_path, *extra):
     return run(capsys, "urban", "plan", "--scene", str(scene), "--alt-band", "10,30",
-               "--nodes", "60", "--local-planner", "rl", "--rollouts", "2", "--no-shield",
-               "--quiet", *extra)
+               "--nodes", "60", "--connection-distance", "15", "--local-planner", "rl",
+               "--rollouts", "2", "--no-shield", "--quiet", *extra)
 
 
 def test_rl_plan_writes_mission_roadmap_and_picture_then_fly_sim_flies_it(
@@ -50,7 +50,7 @@ def test_rl_plan_writes_mission_roadmap_and_picture_then_fly_sim_flies_it(
     loaded = Roadmap.load(roadmap)
     assert loaded.directed and loaded.n_edges > 0
     lengths = np.linalg.norm(np.diff(loaded.nodes[loaded.edges], axis=1)[:, 0], axis=1)
-    assert lengths.max() <= 15.0 + 1e-9  # no edge longer than the agent's range
+    assert lengths.max() <= 15.0 + 1e-9  # no edge longer than the connection distance
     assert np.all(loaded.success_rate >= 0.9)  # 2 of 2 rollouts at threshold 0.9
     mission = read_mission(out)
     assert [it.kind.value for it in mission.items][0] == "takeoff"
@@ -85,6 +85,14 @@ def test_rl_plan_writes_mission_roadmap_and_picture_then_fly_sim_flies_it(
     (["--local-planner", "rl", "--rollouts", "0"], "positive|at least"),
     (["--local-planner", "rl", "--policy", "/nope/policy"], "needs"),
     (["--local-planner", "bogus"], "invalid choice"),
+    (["--validation", "lazy"], "only apply with --local-planner rl"),
+    (["--workers", "2"], "only apply with --local-planner rl"),
+    (["--local-planner", "rl", "--connection-distance", "80"], "longer than the 60 m"),
+    (["--local-planner", "rl", "--min-reliability", "0.9", "--objective", "reliability"],
+     "use it with --objective cost"),
+    (["--local-planner", "rl", "--min-reliability", "1.5"], "expected a number in"),
+    (["--local-planner", "rl", "--workers", "0"], "positive|at least"),
+    (["--local-planner", "rl", "--ray-address", "nohost"], "is not HOST:PORT"),
 ])
 def test_plan_bad_rl_settings(small_scene, tmp_path, capsys, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
