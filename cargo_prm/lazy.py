@@ -19,8 +19,14 @@ goal radius at a top speed, seconds; for straight lines: the length). With estim
 exceed the truth, the first fully validated path is optimal over the roadmap's validated edges
 for every objective here (any other path costs at least its estimate, which is at least the
 returned path's), so lazy and eager validation answer a query with the same cost or
-reliability (up to ties). A speed estimate is only as optimistic as the speed given (noise may
-push a robot past its nominal top speed: give the top speed with its noise margin).
+reliability (up to ties). With ``objective="reliability"`` and ``prefer_judged``, ties in
+reliability go to a path already judged: a round stops as soon as some fully judged path is
+as reliable as the best optimistic one (every unjudged edge counting with rate 1), so on a
+roadmap whose edges mostly pass every rollout the first judged all-sure path is the answer;
+the lazy answer then has the eager one's reliability, but among equally reliable paths not
+necessarily the eager one's cost. A speed estimate is only as optimistic as the speed given
+(noise may push a robot past its nominal top speed: give the top speed with its noise
+margin).
 
 Candidate edges. PRM-RL edges may bend around corners, so by default every pair within the
 connection rule (and within the planner's ``max_distance``) is a candidate. Only a planner that
@@ -337,7 +343,7 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
                *, objective: str = "cost", min_reliability: float | None = None,
                estimate: EdgeEstimate | None = None, smooth: bool = False,
                stats: QueryStats | None = None, paths_per_round: int = 3,
-               progress: Progress | None = None) -> Path:
+               progress: Progress | None = None, prefer_judged: bool = False) -> Path:
     """Plan from ``start`` to ``goal``, validating only the edges the best path needs.
 
     Args:
@@ -360,6 +366,10 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
             simulator, perhaps more edges validated). The answer is the same: the loop still
             ends only when the best path is fully validated. Default 3 (measured in
             tools/bench_prm_rl.py's lazy section: fewer rounds and less time than k = 1).
+        prefer_judged: with ``objective="reliability"``: ties in reliability go to a fully
+            judged path (the round loop stops once one is as reliable as the best optimistic
+            path; the module docstring). Default off: ties by cost, as an eager query breaks
+            them.
 
     Raises:
         InputError: bad objective or floor, start or goal outside the space or in collision.
@@ -452,6 +462,15 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
             todo = unjudged(route)
             if todo.size == 0:
                 break
+            if prefer_judged and objective == "reliability" and budget is None:
+                # a judged path as reliable as the best optimistic one is optimal: take it
+                # (ties in reliability go to the judged path, not to the cheaper estimate)
+                judged = alive & np.concatenate([r_val, att_validated])
+                held = _best_route(size, g_src, g_dst, cost, rate, judged, s_node, g_node,
+                                   objective, None)
+                if held is not None and _risk(rate[held]) <= _risk(rate[route]) + 1e-12:
+                    route = held
+                    break
             if paths_per_round > 1 and np.any(todo < n_road):
                 # speculative: the best routes around this one's unjudged edges (only while
                 # roadmap edges are unjudged: a path over cached verdicts needs no alternatives)
@@ -493,6 +512,11 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
     path = Path(pts, node_ids, leg_cost, leg_rate)
     stats.seconds = time.perf_counter() - t0
     return shortcut_smooth(path, planner) if smooth else path
+
+
+def _risk(rates: np.ndarray) -> float:
+    """-log of a route's success probability (the product of its edges' rates)."""
+    return float(-np.log(np.clip(rates, 1e-300, 1.0)).sum())
 
 
 def _best_route(size: int, src: np.ndarray, dst: np.ndarray, cost: np.ndarray,

@@ -89,6 +89,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     register_fly_sim(sub)
 
+    register_eval_prm(sub)
+
     ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
                         description="Fly seeded random flights of one or every evaluation "
                         "condition (urban/conditions.py) with sensor and actuation noise and "
@@ -134,6 +136,122 @@ def register(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("--json", type=Path, help="also write the tables as JSON (default: none)")
     add_quiet_argument(ev)
     ev.set_defaults(handler=run_eval)
+
+
+def register_eval_prm(sub) -> None:
+    """``cargo-prm urban eval-prm`` (the work is in :mod:`urban.eval_prm`)."""
+    from urban.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
+
+    ev = sub.add_parser("eval-prm", help="PRM-SL vs PRM-RL on long random queries",
+                        description="Random queries at least --min-distance apart across the "
+                        "scene, each planned with PRM-SL and with PRM-RL (one lazily "
+                        "validated roadmap shared by all queries) and flown with wind, gusts "
+                        "and noise: the swing-free agent on the PRM-SL route, the agent on "
+                        "the PRM-RL route, the naive PD on the PRM-SL route. Prints per "
+                        "method success, bound violations, collisions, time-outs, flight "
+                        "time and path length, and the roadmaps' build figures.")
+    ev.add_argument("--scene", type=Path, help="scene mesh or shipped scene name (default: the "
+                    "shipped downtown)")
+    ev.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
+                    help="allowed height above ground, metres (default 10,120)")
+    ev.add_argument("--queries", type=positive_int, default=100,
+                    help="random queries (default 100)")
+    ev.add_argument("--seed", type=non_negative_int, default=PRM_REPORT_SEED,
+                    help=f"seed of queries, roadmaps, rollouts and flights (default "
+                    f"{PRM_REPORT_SEED}, the report seed; settings were chosen on "
+                    f"{PRM_SELECTION_SEEDS.start}-{PRM_SELECTION_SEEDS.stop - 1})")
+    ev.add_argument("--min-distance", type=positive_float, default=1000.0,
+                    help="least start-goal distance, metres (default 1000)")
+    ev.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+                    help=f"PRM-RL roadmap nodes (default {DEFAULT_NODES})")
+    ev.add_argument("--connection-distance", type=positive_float, default=None,
+                    help="PRM-RL connection distance, metres, at most the agent's validated "
+                    "60 m (default 60)")
+    ev.add_argument("--sl-nodes", type=positive_int, default=DEFAULT_NODES,
+                    help=f"PRM-SL roadmap nodes (default {DEFAULT_NODES})")
+    ev.add_argument("--sl-connection-distance", type=positive_float,
+                    default=DEFAULT_CONNECTION_DISTANCE,
+                    help=f"PRM-SL connection distance, metres (default "
+                    f"{DEFAULT_CONNECTION_DISTANCE:g})")
+    ev.add_argument("--rollouts", type=positive_int, default=20,
+                    help="PRM-RL rollouts per candidate edge (default 20)")
+    ev.add_argument("--threshold", type=positive_float, default=0.9,
+                    help="least success fraction that keeps a PRM-RL edge, in (0, 1] "
+                    "(default 0.9)")
+    ev.add_argument("--policy", type=Path,
+                    help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
+    ev.add_argument("--no-shield", action="store_true",
+                    help="the policy network alone, in the rollouts and the flights (default: "
+                    "behind its swing shield)")
+    ev.add_argument("--roadmap", type=Path,
+                    help="also save the PRM-RL roadmap with its verdicts here after each "
+                    "query (.npz; default: none)")
+    ev.add_argument("--json", type=Path, help="write the figures as JSON (default: none)")
+    ev.add_argument("--missions-dir", type=Path,
+                    help="write each PRM-RL route as a mission query_NNN.plan in this folder "
+                    "(created if missing; default: none)")
+    add_quiet_argument(ev)
+    ev.set_defaults(handler=run_eval_prm)
+
+
+def run_eval_prm(args: argparse.Namespace) -> int:
+    import json
+
+    from cargo_prm.atomic import write_text_atomic
+    from cargo_prm.cli_args import progress_of
+    from cargo_prm.outputs import check_writable
+    from urban.eval_prm import METHODS, eval_prm
+    from urban.prm_rl import DEFAULT_RL_CONNECTION, MAX_EDGE
+
+    if args.json is not None:
+        if args.json.suffix.lower() != ".json":
+            raise InputError(f"report output {args.json} must end in .json")
+        check_writable(args.json, "report")
+    if args.roadmap is not None:
+        if args.roadmap.suffix.lower() != ".npz":
+            raise InputError(f"roadmap file {args.roadmap} must end in .npz")
+        check_writable(args.roadmap, "roadmap")
+    if args.missions_dir is not None:
+        if args.missions_dir.exists() and not args.missions_dir.is_dir():
+            raise InputError(f"--missions-dir {args.missions_dir} is a file; give a folder")
+        check_writable(args.missions_dir / "query_001.plan" if args.missions_dir.is_dir()
+                       else args.missions_dir, "missions folder")
+    if not 0.0 < args.threshold <= 1.0:
+        raise InputError(f"--threshold must lie in (0, 1], got {args.threshold:g}")
+    args.connection_distance = args.connection_distance or DEFAULT_RL_CONNECTION
+    if args.connection_distance > MAX_EDGE:
+        raise InputError(f"--connection-distance {args.connection_distance:g} is longer than "
+                         f"the {MAX_EDGE:g} m the swing-free agent was validated on")
+    if args.policy is not None:
+        from urban.policy import TorchPolicy
+
+        TorchPolicy.load(args.policy)  # a bad policy file is refused before any work
+    if args.missions_dir is not None:
+        args.missions_dir.mkdir(exist_ok=True)
+    report = eval_prm(args, progress=progress_of(args))
+    print(f"{'method':<16} {'success':>8} {'violations':>10} {'building':>8} {'band':>5} "
+          f"{'time-outs':>9} {'no path':>7} {'time s':>7} {'path m':>7} {'legs':>5}")
+    for method in METHODS:
+        m = report["methods"][method]
+        print(f"{method:<16} {m['success']:>8.1%} {m['bound_violations']:>10d} "
+              f"{m['collisions_building']:>8d} {m['collisions_band']:>5d} {m['timeouts']:>9d} "
+              f"{m['no_path']:>7d} {_num(m['mean_flight_time_s']):>7} "
+              f"{_num(m['mean_path_length_m']):>7} {_num(m['mean_legs']):>5}")
+    sl, rl = report["roadmaps"]["prm-sl"], report["roadmaps"]["prm-rl"]
+    print(f"roadmap PRM-SL: {sl['nodes']} nodes, {sl['edges']:,} edges, built in "
+          f"{sl['build_s']:.1f} s")
+    print(f"roadmap PRM-RL: {rl['nodes']} nodes, {rl['kept']:,} kept of {rl['judged']:,} "
+          f"judged ({rl['candidates']:,} candidates), geometric build "
+          f"{rl['geometric_build_s']:.1f} s, queries {rl['queries_s']:.0f} s (first "
+          f"{_num(rl['first_query_s'])} s)")
+    if args.json is not None:
+        write_text_atomic(args.json, json.dumps(report, indent=2, default=_json_default) + "\n")
+        print(f"wrote     {args.json}")
+    return 0
+
+
+def _num(value) -> str:
+    return "-" if value is None else f"{value:.1f}"
 
 
 def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:

@@ -105,9 +105,11 @@ def mission_route(world, mission) -> np.ndarray:
 
 class TelemetryRecorder:
     """A :class:`urban.prm_rl.SlungLoadBatch` that also records every control step of every
-    robot (the executive drives it like the bare simulator) and reports progress."""
+    robot (the executive drives it like the bare simulator), each flight's first failure
+    cause and largest swing, and reports progress (``rows=False``: no telemetry rows)."""
 
-    def __init__(self, sim, task=None) -> None:
+    def __init__(self, sim, task=None, rows: bool = True) -> None:
+        self.keep_rows = rows
         self.sim = sim
         self.ids = np.arange(sim.batch)
         self.leg = np.zeros(sim.batch, dtype=np.int64)
@@ -124,6 +126,8 @@ class TelemetryRecorder:
         g = self.sim.check.checker.scene.ground_z
         swing = np.rad2deg(self.sim.swing())
         self.max_swing[self.ids] = np.maximum(self.max_swing[self.ids], swing)
+        if not self.keep_rows:
+            return
         self.rows.append(np.column_stack([self.ids, self.sim.elapsed(), self.leg[self.ids] + 1,
                                           pos, load, pos[:, 2] - g, self.sim.speed(), swing]))
 

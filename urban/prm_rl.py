@@ -59,8 +59,9 @@ POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool of 15 m edges (th
 # the default most; a planner with longer edges flies hops up to its own max_distance)
 MAX_EDGE = 60.0  # m, the longest edge the agent was validated on (issue 10's long-hops)
 DEFAULT_RL_CONNECTION = 60.0  # m, PRM-RL's default connection distance (README, issue 11)
-ESTIMATE_SPEED = 4.0  # m/s, an edge speed the agent was never seen to reach (lazy estimate;
-# largest measured (length - 2 m) / time 3.1 m/s over 600 hops of 4-60 m: tools/urban_edge_speed.py)
+ESTIMATE_SPEED = 5.0  # m/s, an edge speed the agent was never seen to reach (the lazy
+# estimate; the largest (length - 2 m) / time measured was 4.25 m/s in 2,000 hops of 4-60 m,
+# tools/urban_edge_speed.py)
 ESTIMATE_RADIUS = 2.0  # m, a leg's length it need not fly: a moving start up to 1 m from its
 # node (inside the previous waypoint's radius) plus the 1 m pass-through radius
 VERSION = 3  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older

@@ -22,6 +22,8 @@ from cargo_prm.cli_args import positive_int
 from cargo_prm.errors import InputError
 
 LAZY_FROM_NODES = 1000
+PATHS_PER_ROUND = 1  # a lazy round rolls out the best path's unjudged edges only (README:
+# on downtown the speculative alternatives of cargo_prm.lazy's default 3 cost more than they save)
 
 
 def unit_fraction(text: str) -> float:
@@ -76,9 +78,10 @@ def validation_of(args: argparse.Namespace, nodes: int) -> str:
 
 def edge_estimate():
     """Optimistic verdict of an unvalidated urban PRM-RL edge: success rate 1 and
-    ``max(length - 2 m, 0) / 4 m/s`` seconds, at least one control step
-    (:data:`urban.prm_rl.ESTIMATE_SPEED`: the agent's largest measured edge speed was 3.1 m/s,
-    ``tools/urban_edge_speed.py``), never above the mean flight time rollouts measure."""
+    ``max(length - 2 m, 0) / 5 m/s`` seconds, at least one control step
+    (:data:`urban.prm_rl.ESTIMATE_SPEED`: the agent's largest measured edge speed was 4.25
+    m/s, ``tools/urban_edge_speed.py``), so not above the mean flight time rollouts measure
+    (an empirical bound: the quadrotor's top ground speed seen was 7.1 m/s)."""
     from cargo_prm.lazy import EdgeEstimate
     from urban.prm_rl import ESTIMATE_RADIUS, ESTIMATE_SPEED
     from urban.swingfree import TaskConfig
@@ -129,17 +132,21 @@ def rl_roadmap(world, planner, settings: dict, validation: str, roadmap_file, re
 
 def rl_query(lazy, planner, start, goal, *, objective: str = "cost",
              min_reliability: float | None = None, smooth: bool = False, roadmap_file=None,
-             progress=None, stats=None, quiet: bool = False):
+             progress=None, stats=None, quiet: bool = False,
+             paths_per_round: int = PATHS_PER_ROUND):
     """Query the PRM-RL roadmap, rolling out the unjudged edges its best paths need; prints
     what was rolled out and keeps the new verdicts in ``roadmap_file``."""
     from cargo_prm.lazy import QueryStats, lazy_query
 
     stats = stats if stats is not None else QueryStats()
+    t0 = time.perf_counter()
     try:
         return lazy_query(lazy, planner, start, goal, objective=objective,
                           min_reliability=min_reliability, estimate=edge_estimate(),
-                          smooth=smooth, stats=stats, progress=progress)
+                          smooth=smooth, stats=stats, progress=progress,
+                          paths_per_round=paths_per_round, prefer_judged=True)
     finally:
+        stats.seconds = time.perf_counter() - t0
         if not quiet:
             print(f"lazy      {stats.rounds} searches, {stats.validated_roadmap_edges} roadmap "
                   f"and {stats.validated_attach_edges} start/goal edges rolled out "
