@@ -68,8 +68,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                            "given, otherwise built and saved there (default: none)")
     plan.add_argument("--rebuild", action="store_true",
                       help="build the --roadmap file anew and overwrite it (default: reuse it)")
-    plan.add_argument("--no-smooth", dest="smooth", action="store_false",
-                      help="keep the raw roadmap path (default: shortcut-smoothed)")
+    smooth = plan.add_mutually_exclusive_group()
+    smooth.add_argument("--no-smooth", dest="smooth", action="store_const", const=False,
+                        help="keep the raw roadmap path (default with sl)")
+    smooth.add_argument("--smooth", dest="smooth", action="store_const", const=True,
+                        help="shortcut-smooth the path (default with sl; with rl every "
+                        "shortcut is rolled out anew and replaces judged legs: off by default, "
+                        "on downtown it took 5 minutes and shortened nothing)")
     plan.add_argument("--hold", type=non_negative_float, default=0.0,
                       help="seconds to hover at the delivery point (default 0)")
     plan.add_argument("--finish", choices=("land", "rtl"), default="land",
@@ -178,6 +183,10 @@ def register_eval_prm(sub) -> None:
     ev.add_argument("--threshold", type=positive_float, default=0.9,
                     help="least success fraction that keeps a PRM-RL edge, in (0, 1] "
                     "(default 0.9)")
+    ev.add_argument("--objective", choices=("cost", "reliability"), default="reliability",
+                    help="PRM-RL path: reliability, the highest product of edge success rates "
+                    "(ties to paths already judged), or cost, the fastest (default "
+                    "reliability)")
     ev.add_argument("--policy", type=Path,
                     help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
     ev.add_argument("--no-shield", action="store_true",
@@ -406,14 +415,15 @@ def _plan_with(args, world, rl, planner, start, goal, land_z, outputs, progress,
               f"components, {rule} ({origin})", flush=True)
         t2 = time.perf_counter()
         try:
+            smooth = (rl is None) if args.smooth is None else args.smooth
             if lazy is None:
-                path = query(roadmap, planner, start, goal, smooth=args.smooth,
+                path = query(roadmap, planner, start, goal, smooth=smooth,
                              objective=args.objective)
             else:
                 from urban.prm_rl_cli import rl_query
 
                 path = rl_query(lazy, planner, start, goal, objective=args.objective,
-                                min_reliability=args.min_reliability, smooth=args.smooth,
+                                min_reliability=args.min_reliability, smooth=smooth,
                                 roadmap_file=args.roadmap, progress=progress)
                 roadmap = lazy.validated_roadmap()
         finally:

@@ -9,7 +9,9 @@ route is also a flyable delivery mission. Each query is planned twice:
   connection distance ``--sl-connection-distance``), shortest path, shortcut-smoothed;
 * PRM-RL: one lazily validated roadmap of the swing-free agent shared by all queries
   (:mod:`urban.prm_rl_cli`; ``--nodes``, 60 m edges, ``--rollouts`` per edge, threshold
-  ``--threshold``), the fastest path; every verdict a query needed stays cached for the next.
+  ``--threshold``), the most reliable path (``--objective``; ties to judged paths), not
+  smoothed (a shortcut would need new rollouts and replace judged legs); every verdict a
+  query needed stays cached for the next.
 
 Then every route is flown by the executive (:mod:`urban.fly_sim`'s machinery: pass-through
 switches inside 1 m, at rest at the goal, every state's swept vehicle checked against the
@@ -236,8 +238,8 @@ def eval_prm(args, progress=None) -> dict:
     for i, (s, g) in enumerate(zip(starts, goals, strict=True)):
         stats = QueryStats()
         try:
-            path = rl_query(lazy, rl.for_query(s, g), s, g, smooth=True, stats=stats,
-                            quiet=True)
+            path = rl_query(lazy, rl.for_query(s, g), s, g, objective=args.objective,
+                            stats=stats, quiet=True)
             rl_routes.append(path.waypoints)
             expected = float(path.success_probability)
         except NoPathError:

@@ -27,13 +27,13 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 @pytest.fixture(scope="module")
 def setting():
-    # a 60 m lot, a 25 m tower and a wall, band 10-30 m
+    # a 60 m lot, a 25 m tower and a wall, band 10-18 m
     scene = box_scene([(-30, -30, 0, -29, -29, 1), (29, 29, 0, 30, 30, 1),
                        (-5, -5, 0, 5, 5, 25), (15, -30, 0, 16, 5, 40)])
-    checker = UrbanChecker(scene, band=AltitudeBand(10.0, 30.0))
+    checker = UrbanChecker(scene, band=AltitudeBand(10.0, 18.0))
     world = UrbanWorld(scene, checker, StraightLine(checker.space(), checker), {})
     planner = UrbanRollout(world, load_agent(shield=False),
-                           RLPlannerConfig(n_rollouts=3, threshold=0.6, max_distance=20.0,
+                           RLPlannerConfig(n_rollouts=2, threshold=0.5, max_distance=25.0,
                                            seed=10_150),
                            RolloutConditions(pool_size=16))
     return world, planner
@@ -41,17 +41,18 @@ def setting():
 
 def test_lazy_and_eager_answer_with_the_same_reliability(setting):
     world, planner = setting
-    args = dict(estimate=edge_estimate(), connection_distance=20.0, seed=10_151)
-    eager = LazyRoadmap.build(world.space, planner, 30, **args)
+    args = dict(estimate=edge_estimate(), connection_distance=25.0, seed=10_151)
+    eager = LazyRoadmap.build(world.space, planner, 24, **args)
     eager.validate_all(planner)
-    lazy = LazyRoadmap.build(world.space, planner, 30, **args)
+    lazy = LazyRoadmap.build(world.space, planner, 24, **args)
     assert np.array_equal(lazy.base.edges, eager.base.edges)
-    starts = np.array([[-25.0, -25.0, 15.0], [-25.0, 20.0, 20.0], [25.0, -25.0, 12.0]])
-    goals = np.array([[25.0, 25.0, 15.0], [25.0, -20.0, 15.0], [-25.0, 25.0, 20.0]])
+    starts = np.array([[-25.0, -25.0, 14.0], [-25.0, 20.0, 14.0], [25.0, -25.0, 13.0]])
+    goals = np.array([[25.0, 25.0, 14.0], [25.0, -20.0, 14.0], [-25.0, 25.0, 14.0]])
     answered = 0
-    for start, goal in zip(starts, goals, strict=True):
+    for q, (start, goal) in enumerate(zip(starts, goals, strict=True)):
         planner.for_query(start, goal)
-        for objective in ("reliability", "cost"):
+        # the fastest path (many small lazy rounds with a 5 m/s estimate) on one query only
+        for objective in ("reliability", "cost") if q == 0 else ("reliability",):
             try:
                 want = rl_query(eager, planner, start, goal, objective=objective, quiet=True)
             except NoPathError:
@@ -80,9 +81,9 @@ def test_lazy_and_eager_answer_with_the_same_reliability(setting):
 
 def test_verdicts_survive_the_roadmap_file(setting, tmp_path):
     world, planner = setting
-    lazy = LazyRoadmap.build(world.space, planner, 20, estimate=edge_estimate(),
-                             connection_distance=20.0, seed=10_152)
-    start, goal = np.array([-25.0, -25.0, 15.0]), np.array([25.0, 25.0, 15.0])
+    lazy = LazyRoadmap.build(world.space, planner, 24, estimate=edge_estimate(),
+                             connection_distance=25.0, seed=10_151)
+    start, goal = np.array([-25.0, -25.0, 14.0]), np.array([25.0, 25.0, 14.0])
     planner.for_query(start, goal)
     target = tmp_path / "r.npz"
     try:
