@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The speed the swing-free agent never beats, for the lazy PRM-RL edge estimate.
 
-    python tools/urban_edge_speed.py [--hops 400] [--seed 10100] [--agents net,shield]
+    python tools/urban_edge_speed.py [--hops 1000] [--seed 10110] [--agents net,shield]
 
 Lazy validation (``cargo_prm.lazy``) ranks unvalidated edges by an estimate that must not
 exceed the flight time a rollout would measure: ``max(length - 2 m, 0) / speed`` (the 2 m: a
@@ -84,8 +84,8 @@ def fly(agent, n: int, seed: int) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--hops", type=int, default=400)
-    ap.add_argument("--seed", type=int, default=10_100)
+    ap.add_argument("--hops", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=10_110)
     ap.add_argument("--agents", default="net,shield")
     args = ap.parse_args()
     single_thread_torch()

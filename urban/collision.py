@@ -74,6 +74,11 @@ PRISM_FACES = np.array([4, 0, 1, 2, 3, 4, 4, 7, 6, 5, 4, 0, 4, 5, 1, 4, 1, 5, 6,
 class UrbanChecker:
     """Batched validity of quadrotor-with-load configurations and straight moves in a scene."""
 
+    def __reduce__(self):
+        """Pickled (for Ray workers, :mod:`cargo_prm.sharding`) as its constructor's arguments:
+        the FCL and Open3D objects cannot be pickled, so a copy rebuilds them from the scene."""
+        return (type(self), (self.scene, self.vehicle, self.band, self.fast_path))
+
     def __init__(self, scene: Scene, vehicle: VehicleVolume | None = None,
                  band: AltitudeBand | None = None, fast_path: bool = True) -> None:
         import fcl

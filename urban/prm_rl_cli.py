@@ -81,7 +81,7 @@ def edge_estimate():
     ``max(length - 2 m, 0) / 5 m/s`` seconds, at least one control step
     (:data:`urban.prm_rl.ESTIMATE_SPEED`: the agent's largest measured edge speed was 4.25
     m/s, ``tools/urban_edge_speed.py``), so not above the mean flight time rollouts measure
-    (an empirical bound: the quadrotor's top ground speed seen was 7.1 m/s)."""
+    (an empirical bound: the quadrotor's top ground speed seen was 7.4 m/s)."""
     from cargo_prm.lazy import EdgeEstimate
     from urban.prm_rl import ESTIMATE_RADIUS, ESTIMATE_SPEED
     from urban.swingfree import TaskConfig
