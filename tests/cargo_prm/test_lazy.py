@@ -186,3 +186,21 @@ def test_a_lazy_query_reports_its_rounds(flaky):
     lines = stream.getvalue().splitlines()
     assert len(lines) >= stats.rounds - 1 and "rejected" in lines[-1]
     assert f"{stats.validated_roadmap_edges + stats.validated_attach_edges} edges" in lines[-1]
+
+
+def test_prefer_judged_keeps_the_reliability_and_validates_less(flaky):
+    space, planner = flaky
+    eager = Roadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
+    tied = LazyRoadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
+    exact = LazyRoadmap.build(space, planner, 150, connection_distance=2.0, seed=1)
+    estimate = EdgeEstimate(speed=10.0)  # a loose (low) estimate: many ties to explore
+    for start, goal in QUERIES:
+        want = query(eager, planner, start, goal, objective="reliability")
+        got = lazy_query(tied, planner, start, goal, objective="reliability",
+                         estimate=estimate, prefer_judged=True)
+        also = lazy_query(exact, planner, start, goal, objective="reliability",
+                          estimate=estimate)
+        assert got.success_probability == pytest.approx(want.success_probability, rel=1e-9)
+        _same_path_value(also, want)  # without it: eager's tie-break by cost too
+        assert got.cost >= want.cost - 1e-9
+    assert tied.n_validated < exact.n_validated
