@@ -244,7 +244,7 @@ def run_fly_sim(args: argparse.Namespace) -> int:
     from cargo_prm.missions import read_mission
     from cargo_prm.outputs import OutputFiles
     from urban.prm_rl import (
-        POOL_HOP,
+        MAX_EDGE,
         RolloutConditions,
         flight_simulator,
         load_agent,
@@ -269,10 +269,10 @@ def run_fly_sim(args: argparse.Namespace) -> int:
     print(f"route     {len(route)} waypoints, {length:.0f} m in {world.scene.name}; "
           f"{args.runs} run(s), seed {args.seed}, agent {agent.name}", flush=True)
     legs = np.linalg.norm(np.diff(route, axis=0), axis=1)
-    long = np.flatnonzero(legs > POOL_HOP[1] + 1e-6)
+    long = np.flatnonzero(legs > MAX_EDGE + 1e-6)
     if long.size:
-        print(f"note      {long.size} leg(s) longer than the agent's {POOL_HOP[1]:g} m training "
-              f"range (longest {legs.max():.1f} m, leg {int(np.argmax(legs)) + 1}): a PRM-SL "
+        print(f"note      {long.size} leg(s) longer than the agent's validated {MAX_EDGE:g} m "
+              f"(longest {legs.max():.1f} m, leg {int(np.argmax(legs)) + 1}): a PRM-SL "
               "route; PRM-RL routes (--local-planner rl) keep every leg within it", flush=True)
     sim = flight_simulator(world, args.runs, conditions)
     exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,

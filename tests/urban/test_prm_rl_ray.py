@@ -54,7 +54,7 @@ def test_plan_with_two_ray_workers_answers_as_one_process(tmp_path, capsys):
     from tests.cli_helpers import run
 
     argv = ["urban", "plan", "--scene", "training_block", "--alt-band", "10,40", "--nodes",
-            "40", "--connection-distance", "20", "--local-planner", "rl", "--rollouts", "2",
+            "80", "--connection-distance", "25", "--local-planner", "rl", "--rollouts", "2",
             "--no-shield", "--validation", "lazy", "--objective", "reliability", "--quiet"]
     answers = []
     for extra in ([], ["--workers", "2"]):
