@@ -119,6 +119,7 @@ class Autopilot:
         self.current = 1
         self.mission_state = mav.MISSION_STATE_NO_MISSION
         self.item_started: float | None = None
+        self.arrived_at: float | None = None  # sim time an at-rest arrival was made (rl)
         self.last_gcs = 0.0
         self.failsafe_active = False
         self.events: list[str] = []
@@ -441,6 +442,8 @@ class Autopilot:
         self.item_started = None
         if mode == MODES["AUTO"]:
             self.mission_state = mav.MISSION_STATE_ACTIVE
+            if v.rl is not None:
+                v.rl.reset()  # a new flight of the agent
             self._start_item()
         elif mode == MODES["LAND"]:
             p = v.position
@@ -491,9 +494,32 @@ class Autopilot:
         elif item.command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._set_mode(MODES["RTL"])
         elif item.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
-            v.fly_leg(self._item_target(item))
+            self.arrived_at = None
+            v.fly_leg(self._item_target(item), at_rest=self._ends_at_rest(self.current))
         else:  # DO_ commands and the like: nothing to fly
             self._item_done(item)
+
+    def _acceptance_radius(self, item) -> float:
+        """A waypoint's acceptance radius (m): its param 2 where given, else the default."""
+        if item.command == mav.MAV_CMD_NAV_WAYPOINT and item.params[1] > 0:
+            return float(item.params[1])
+        return self.config.acceptance_radius
+
+    def _ends_at_rest(self, seq: int) -> bool:
+        """Is mission item ``seq`` an at-rest arrival for the ``rl`` guidance (a hold, the last
+        waypoint before a landing or the end: :func:`sitl.rl_guidance.at_rest_items`)?"""
+        from sitl.rl_guidance import at_rest_items, next_nav
+
+        items = self.store.lists[0]
+        commands = [int(it.command) for it in items]
+        holds = [float(it.params[0]) if it.command in (16, 19) else 0.0 for it in items]
+        same = [False] * len(items)
+        for i, it in enumerate(items):
+            j = next_nav(commands, i)
+            if i >= 1 and j is not None and commands[i] in (16, 19) and commands[j] in (16, 19):
+                gap = self._item_target(items[j]) - self._item_target(it)
+                same[i] = bool(np.linalg.norm(gap) < self._acceptance_radius(it))
+        return at_rest_items(commands, holds, same)[seq]
 
     def _item_done(self, item) -> None:
         self._send(mav.MAVLink_mission_item_reached_message(item.seq))
@@ -523,25 +549,51 @@ class Autopilot:
             if pos[2] >= v.target[2] - 0.5:
                 self._item_done(item)
         elif item.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_TIME):
-            radius = item.params[1] if (item.command == 16 and item.params[1] > 0) \
-                else self.config.acceptance_radius
+            radius = self._acceptance_radius(item)
             hold = item.params[0] if item.params[0] == item.params[0] else 0.0
-            if np.linalg.norm(v.target - pos) < radius and (hold <= 0 or speed < 1.0):
+            if v.rl is not None:
+                self._rl_leg(item, radius, max(hold, 0.0))
+            elif np.linalg.norm(v.target - pos) < radius and (hold <= 0 or speed < 1.0):
                 if self.item_started is None:
                     self.item_started = self.now
                 if self.now - self.item_started >= hold:
                     self._item_done(item)
+
+    def _rl_leg(self, item, radius: float, hold: float) -> None:
+        """Item completion under the ``rl`` guidance: a pass-through waypoint is switched
+        inside its acceptance ``radius`` whatever the state (as ArduPilot's WPNAV); an at-rest
+        one once the vehicle has been inside the at-rest box (:mod:`sitl.rl_guidance`) for its
+        dwell, and then ``hold`` seconds more."""
+        v = self.vehicle
+        offset = v.target - v.position
+        if not v.leg_at_rest:
+            if np.linalg.norm(offset) < radius:
+                self._item_done(item)
+            return
+        rule = v.rl.config
+        if self.arrived_at is None:
+            if rule.at_rest(offset, float(np.linalg.norm(v.velocity)), v.swing):
+                if self.item_started is None:
+                    self.item_started = self.now
+                if self.now - self.item_started >= rule.dwell - 1e-9:
+                    self.arrived_at = self.now
+            else:
+                self.item_started = None
+        if self.arrived_at is not None and self.now - self.arrived_at >= hold - 1e-9:
+            self._item_done(item)
 
     def _on_vehicle_event(self, event: str) -> None:
         v = self.vehicle
         if event == "crash":
             self.statustext("Crash: vehicle hit the ground", mav.MAV_SEVERITY_EMERGENCY)
             v.armed = False
+            self._echo_swing()
         elif event == "landed":
             if v.armed and (v.mode in (MODES["LAND"], MODES["RTL"]) or self._landing_item()):
                 v.armed = False
                 v.target = None
                 self.statustext("Landed, disarming")
+                self._echo_swing()
                 if v.mode == MODES["AUTO"]:  # as ArduPilot: the mission starts over
                     self.current = 1
                     self._emit("MISSION_CURRENT")
@@ -550,6 +602,15 @@ class Autopilot:
                             mav.MAV_SEVERITY_WARNING)
         elif event == "slack":
             self.statustext("Cable slack", mav.MAV_SEVERITY_WARNING)
+
+    def _echo_swing(self) -> None:
+        """With ``echo``: the largest swing since boot, from the physics (every 2.5 ms, not
+        the 5 Hz telemetry), and the count of bound violations, on stdout only (not sent)."""
+        if self.config.echo:
+            v = self.vehicle
+            print(f"sitl {self.now:9.1f} s  largest load swing {math.degrees(v.max_swing):.2f} "
+                  f"deg, {v.swing_violations} over the {math.degrees(v.swing_bound):g} deg "
+                  "bound", flush=True)
 
     def _landing_item(self) -> bool:
         items = self.store.lists[0]
@@ -576,6 +637,7 @@ class Autopilot:
             v.armed = False
             v.landed = True
             self.statustext("Crash: collision with the scene", mav.MAV_SEVERITY_EMERGENCY)
+            self._echo_swing()
 
     def _gcs_silent(self) -> bool:
         if time.monotonic() - self.last_gcs < self.config.gcs_timeout_s:

@@ -23,7 +23,14 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=positive_float, default=1.0,
                         help="simulated seconds per wall-clock second (default 1)")
     parser.add_argument("--controller", choices=("pd", "rl"), default="pd",
-                        help="flight controller between items (default pd guidance)")
+                        help="AUTO-mode guidance of waypoint legs: pd (the autopilot's "
+                        "position loop, default) or rl (the swing-free agent behind its shield, "
+                        "pass-through at waypoints, at rest at the delivery point; take-off "
+                        "and landing stay pd)")
+    parser.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
+                        help="with --controller rl: the altitude band (m above the scene's "
+                        "ground) whose ceiling and floor the agent is shown (default 10,120, "
+                        "the planning default; give the band the mission was planned in)")
     parser.add_argument("--duration", type=positive_float,
                         help="stop after this many wall-clock seconds (default: run until "
                         "Ctrl-C)")
@@ -98,37 +105,26 @@ def check_home(world, home) -> None:
 def make_autopilot(listen: str, scene: Path | None, home, speedup: float, controller: str,
                    failsafe: str = "rtl", gcs_timeout: float = 5.0, *,
                    default_streams: bool = False, echo: bool = False,
-                   signing_key: bytes | None = None):
+                   signing_key: bytes | None = None, alt_band=None):
     import sitl  # noqa: F401
     from cargo_prm.link import NET_PREFIXES, parse_url
     from sitl.autopilot import Autopilot, SitlConfig
     from sitl.vehicle import Vehicle
+    from urban.collision import AltitudeBand
     from urban.world import UrbanWorld
 
     parse_url(listen)
     host = listen.split(":", 1)[1].rpartition(":")[0] if listen.startswith(NET_PREFIXES) else ""
     if host not in ("127.0.0.1", "localhost", "0.0.0.0", "::1") and not host.startswith("127."):
         raise InputError(f"--listen {listen}: only loopback addresses are served (127.0.0.1)")
-    world = UrbanWorld.load(scene)
+    world = UrbanWorld.load(scene, None if alt_band is None else AltitudeBand(*alt_band))
     home = default_home(world) if home is None else tuple(float(v) for v in home)
     if not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
         raise InputError(f"--home {home} is not a valid latitude, longitude, altitude")
     check_home(world, home)
     vehicle = Vehicle()
-    if controller == "rl":  # the learned policy, behind its swing shield
-        from urban.policy import TorchPolicy
-        from urban.shield import SwingShield
-        from urban.swingfree import TaskConfig
-
-        policy = TorchPolicy.load()
-        if policy.wrapper is not None:  # its integral action runs at the guidance rate
-            from dataclasses import replace
-
-            policy.wrapper.config = replace(policy.wrapper.config,
-                                            control_dt=vehicle.guidance_dt)
-        vehicle.policy = SwingShield(policy, vehicle.params,
-                                     TaskConfig(action_scale=vehicle.action_scale,
-                                                control_dt=vehicle.guidance_dt))
+    if controller == "rl":
+        vehicle.rl = rl_guidance(world, home, vehicle)
     config = SitlConfig(home=home, speedup=speedup, failsafe=failsafe,
                         gcs_timeout_s=gcs_timeout, default_streams=default_streams, echo=echo,
                         signing_key=signing_key)
@@ -139,13 +135,40 @@ def make_autopilot(listen: str, scene: Path | None, home, speedup: float, contro
             from None
 
 
+def rl_guidance(world, home, vehicle):
+    """The swing-free agent (the policy behind its shield, as PRM-RL flies it) as the
+    vehicle's AUTO-leg guidance, shown the altitude band of ``world`` in the frame of a vehicle
+    whose home is ``home`` (lat, lon deg, alt m AMSL)."""
+    from sitl.rl_guidance import RLGuidance, RLGuidanceConfig
+    from urban.prm_rl import load_agent
+
+    agent = load_agent()
+    task = agent.task  # the shield's task: the agent's control period and action scale
+    ground = world.scene.ground_z - world.scene.geo_frame().from_geodetic(*home)[0][2]
+    band = world.checker.band
+    cable = vehicle.params.cable_length
+    return RLGuidance(agent, RLGuidanceConfig(control_dt=task.control_dt,
+                                              action_scale=task.action_scale,
+                                              rest_radius=task.goal_radius,
+                                              rest_speed=task.success_speed,
+                                              rest_swing=task.success_swing, dwell=task.dwell),
+                      ceiling=ground + band.max_height,
+                      floor=ground + band.min_height - cable, cable_length=cable)
+
+
 def run_sitl(args: argparse.Namespace) -> int:
     from cargo_prm.link import read_signing_key
 
     key = read_signing_key(args.signing_key) if args.signing_key is not None else None
+    if args.alt_band is not None and args.controller != "rl":
+        raise InputError("--alt-band is the rl guidance's band; give it with --controller rl")
+    if args.controller == "rl":
+        from cargo_prm.torch_policy import single_thread_torch
+
+        single_thread_torch()  # the agent's batch-of-one forward passes (README, torch threads)
     ap = make_autopilot(args.listen, args.scene, args.home, args.speedup, args.controller,
                         args.failsafe, args.gcs_timeout, default_streams=args.default_streams,
-                        echo=not args.quiet, signing_key=key)
+                        echo=not args.quiet, signing_key=key, alt_band=args.alt_band)
     h = ap.config.home
     print(f"sitl      serving MAVLink 2 on {args.listen}, home {h[0]:.6f}, {h[1]:.6f}, "
           f"{h[2]:.2f} m AMSL, speed-up {args.speedup:g}x, controller {args.controller}"

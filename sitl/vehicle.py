@@ -41,8 +41,7 @@ class Vehicle:
     gains: GuidanceGains = field(default_factory=GuidanceGains)
     swing_bound: float = np.deg2rad(10.0)
     guidance_dt: float = 1.0 / 50.0  # s, the position loop's period (physics runs faster)
-    policy: object = None  # optional learned controller (act(obs) -> [-1, 1] actions)
-    action_scale: float = 2.0  # m/s^2 per unit policy action
+    rl: object = None  # optional learned AUTO-leg guidance (sitl.rl_guidance.RLGuidance)
 
     def __post_init__(self) -> None:
         self.state = hover_state(1)
@@ -54,6 +53,8 @@ class Vehicle:
         self.floor = 0.0  # touchdown height, m up in the home frame (sitl.touchdown)
         self._target: np.ndarray | None = None
         self.leg_start: np.ndarray | None = None  # AUTO legs: tracks leg_start -> target
+        self.leg_at_rest = False  # the leg's end is an at-rest arrival (rl guidance)
+        self._period = self.guidance_dt  # s, how long the last command is held
         self.time = 0.0
         self.max_swing = 0.0
         self.swing_violations = 0
@@ -77,13 +78,17 @@ class Vehicle:
         # a target set directly (take-off, land, RTL, GUIDED) is flown to as a point
         self._target = value
         self.leg_start = None
+        self.leg_at_rest = False
 
-    def fly_leg(self, target: np.ndarray) -> None:
+    def fly_leg(self, target: np.ndarray, at_rest: bool = False) -> None:
         """Fly the straight line from here to ``target`` (an AUTO waypoint leg), as ArduCopter's
         waypoint navigation tracks the segment between waypoints rather than heading for the
-        point: the roadmap checked that segment, not the curve a point-seeking law would fly."""
+        point: the roadmap checked that segment, not the curve a point-seeking law would fly.
+        ``at_rest``: the leg ends in an arrival at rest (told to the ``rl`` guidance; the PD
+        guidance flies every leg the same way)."""
         self.target = np.asarray(target, dtype=float)
         self.leg_start = self.position.copy()
+        self.leg_at_rest = bool(at_rest)
 
     # ----------------------------------------------------------------- state
     @property
@@ -103,20 +108,22 @@ class Vehicle:
 
     # ----------------------------------------------------------------- control
     def _command(self) -> np.ndarray:
+        """The acceleration command (m/s^2, ENU) held for the next ``self._period`` seconds:
+        the ``rl`` guidance's on AUTO legs where it is set, else the PD position loop's."""
         g = self.gains
+        self._period = self.guidance_dt
         if self.target is None or not self.armed or self.landed:
             self._a_prev = np.zeros(3)
             return self._a_prev
+        if self.rl is not None and self.leg_start is not None:
+            a = self.rl.command(self.state[0], self.leg_start, self.target, self.leg_at_rest)
+            self._period = self.rl.config.control_dt
+            self._a_prev = a.copy()  # the PD loop, taking over after the leg, starts from it
+            return a
         x, v = self.position, self.velocity
         e = self.target - x
         if self.leg_start is not None:  # chase a carrot on the leg, one lookahead ahead
             e = self._carrot(x) - x
-        if self.policy is not None and np.linalg.norm(e) < 15.0:
-            from urban.swingfree import build_observation
-
-            obs = build_observation(self.state[:1], self.target[None])
-            return np.clip(self.policy.act(obs.astype(np.float32))[0], -1, 1) * \
-                self.action_scale
         v_des = g.kp * e
         h = np.linalg.norm(v_des[:2])
         if h > g.v_max:
@@ -163,7 +170,7 @@ class Vehicle:
                 self._until_guidance = 0.0
             if self._until_guidance <= 1e-12:
                 self._a_hold = self._command()
-                self._until_guidance += self.guidance_dt
+                self._until_guidance += self._period
             self._until_guidance -= self.physics_dt
             new, tension = step_one(self.state[0], self._a_hold, self._packed, self.physics_dt)
             self.state[0] = new
