@@ -1,0 +1,152 @@
+"""The SITL's ``--controller rl``: the swing-free agent flies whole AUTO legs, pass-through at
+intermediate waypoints and at rest at the delivery point; ``--controller pd`` unchanged."""
+
+import numpy as np
+import pytest
+
+import sitl  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from cargo_prm.missions.mavlink import mission_to_items
+from sitl.autopilot import Autopilot, SitlConfig
+from sitl.mission_store import Item
+from sitl.rl_guidance import RLGuidance, RLGuidanceConfig, at_rest_items
+from sitl.vehicle import Vehicle
+from tests.sitl_helpers import free_port
+
+# take-off column at the first point, two pass-through waypoints, the delivery point (a hold
+# over it follows, then the landing); training_block's buildings reach 20 m
+ROUTE = np.array([[-36.0, -36.0, 15.0], [-10.0, -6.0, 26.0], [25.0, 23.0, 22.0],
+                  [36.0, 36.0, 15.0]])
+HOLD_S = 2.0
+
+
+def _world():
+    from urban.collision import AltitudeBand
+    from urban.world import UrbanWorld
+
+    return UrbanWorld.load("training_block", AltitudeBand(10.0, 40.0))
+
+
+def _mission(world):
+    from urban.delivery import delivery_mission
+
+    return delivery_mission(world, ROUTE, hold_s=HOLD_S)
+
+
+def _fly(ap: Autopilot, mission, limit_s: float = 200.0) -> list[dict]:
+    """Store ``mission`` on ``ap``, arm, start it in AUTO and fly until landed and disarmed;
+    per item completed: its sequence number, the time (s from the start) and the vehicle's
+    position (home frame), speed and swing then."""
+    ap.store.lists[0] = [Item(d["seq"], d["frame"], d["command"], 0, 1, tuple(d["params"]),
+                              d["x"], d["y"], d["z"]) for d in mission_to_items(mission)]
+    while ap.now < ap.config.ekf_settle_s + 1.0:
+        ap.advance(0.25)
+    v = ap.vehicle
+    v.armed = True
+    ap._set_current(1)
+    ap._set_mode(3)  # AUTO
+    t0, last, done = ap.now, ap.current, []
+    while ap.now - t0 < limit_s and not (v.landed and not v.armed):
+        ap.advance(0.02)
+        if ap.current != last:
+            done.append({"seq": last, "t": ap.now - t0, "pos": v.position,
+                         "speed": float(np.linalg.norm(v.velocity)), "swing": v.swing})
+            last = ap.current
+    return done
+
+
+def test_at_rest_items_are_the_delivery_point_not_the_waypoints_on_the_way():
+    # home, take-off, 3 waypoints, a hold over the last one, land
+    cmds = [16, 22, 16, 16, 16, 19, 21]
+    holds = [0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0]
+    same = [False, False, False, False, True, False, False]
+    assert at_rest_items(cmds, holds, same) == [True, False, False, False, True, True, False]
+    # a waypoint with a hold time is at rest; a DO_ command between legs is skipped; the
+    # last waypoint before an RTL (or the end) is at rest
+    cmds = [16, 22, 16, 178, 16, 16, 20]
+    holds = [0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0]
+    assert at_rest_items(cmds, holds, [False] * 7)[2:6] == [True, False, False, True]
+    assert at_rest_items([16, 22, 16, 16], [0.0] * 4, [False] * 4)[2:] == [False, True]
+
+
+def test_the_goal_shown_is_on_the_leg_at_most_the_lookahead_away():
+    g = RLGuidance(agent=None, config=RLGuidanceConfig(lookahead=15.0))
+    a, b = np.array([0.0, 0.0, 20.0]), np.array([100.0, 0.0, 40.0])
+    shown = g.shown_goal(np.array([10.0, 5.0, 22.0]), a, b)  # off the leg, beside it
+    u = (b - a) / np.linalg.norm(b - a)
+    s = float(np.dot(np.array([10.0, 5.0, 22.0]) - a, u))
+    assert np.allclose(shown, a + (s + 15.0) * u)
+    assert np.allclose(g.shown_goal(np.array([90.0, 0.0, 38.0]), a, b), b)  # near the end
+    short = np.array([10.0, 0.0, 20.0])  # a PRM-RL leg (<= 15 m): the waypoint itself
+    assert np.allclose(g.shown_goal(a, a, short), short)
+    obs = g.observation(np.r_[a, np.zeros(3), 0.0, 0.0, -1.0, np.zeros(6)], b, at_rest=False)
+    assert obs.shape == (1, 18) and obs[0, 15] == 1.0  # pass-through; no band: nothing near
+    assert obs[0, 16] == 1.0 and obs[0, 17] == 1.0
+
+
+class _Spy:
+    """The agent, recording the arrival kind each observation shows."""
+
+    def __init__(self, agent, ap):
+        self.agent, self.ap, self.seen = agent, ap, []
+
+    def act(self, obs):
+        self.seen.append((self.ap.current, float(obs[0, 15])))
+        return self.agent.act(obs)
+
+    def reset(self):
+        self.agent.reset()
+
+
+def test_rl_guidance_passes_through_waypoints_and_arrives_at_rest_at_the_delivery_point():
+    from cargo_prm.torch_policy import single_thread_torch
+    from sitl.cli import rl_guidance
+
+    single_thread_torch()
+    world = _world()
+    mission = _mission(world)
+    home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
+    vehicle = Vehicle()
+    vehicle.rl = rl_guidance(world, home, vehicle)
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=home), vehicle,
+                   checker=world.checker)
+    spy = _Spy(vehicle.rl.agent, ap)
+    vehicle.rl.agent = spy
+    try:
+        done = _fly(ap, mission)
+    finally:
+        ap.conn.close()
+    v = ap.vehicle
+    assert [d["seq"] for d in done] == [1, 2, 3, 4, 5, 6], [d["seq"] for d in done]
+    assert v.landed and not v.armed and not v.crashed
+    assert v.swing_violations == 0 and v.max_swing < np.deg2rad(10.0)
+    home_enu = np.array([ROUTE[0, 0], ROUTE[0, 1], 0.0])
+    for d in done[1:3]:  # the waypoints on the way: switched inside 1 m, still cruising
+        point = ROUTE[d["seq"] - 1] - home_enu
+        assert np.linalg.norm(d["pos"] - point) < 1.0
+        assert d["speed"] > 0.8, d
+    last = done[3]  # the delivery point: at rest (0.5 m, 0.3 m/s, 3 degrees, held 1 s)
+    assert np.linalg.norm(last["pos"] - (ROUTE[3] - home_enu)) < 0.5
+    assert last["speed"] < 0.3 and last["swing"] < np.deg2rad(3.0)
+    assert done[4]["t"] - last["t"] >= HOLD_S + 1.0 - 0.05  # dwell at rest, then the hold
+    kinds = {}
+    for seq, flag in spy.seen:
+        kinds.setdefault(seq, set()).add(flag)
+    assert kinds == {2: {1.0}, 3: {1.0}, 4: {0.0}, 5: {0.0}}  # take-off and landing are PD's
+
+
+def test_pd_guidance_flies_as_before():
+    """The PD guidance's flight of the same mission, to the last bit as the code before the
+    rl guidance flew it (commit ef13381: item completion times, final state, largest swing)."""
+    world = _world()
+    mission = _mission(world)
+    home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
+    ap = Autopilot(f"tcpin:127.0.0.1:{free_port()}", SitlConfig(home=home), Vehicle(),
+                   checker=world.checker)
+    try:
+        done = _fly(ap, mission)
+    finally:
+        ap.conn.close()
+    assert [round(d["t"], 3) for d in done] == pytest.approx(
+        [8.02, 21.38, 35.96, 43.0, 46.5, 54.26], abs=1e-9)
+    assert ap.vehicle.state[0, :3] == pytest.approx([71.99382268, 71.99346929, 0.0], abs=1e-7)
+    assert ap.vehicle.max_swing == pytest.approx(0.15415676676406004, abs=1e-12)
