@@ -4,6 +4,7 @@ autopilot on a loopback port, fly the mission sped up, print a summary and write
 from __future__ import annotations
 
 import argparse
+import math
 import socket
 import threading
 import time
@@ -17,6 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default out; created if missing)")
     parser.add_argument("--speedup", type=positive_float, default=40.0,
                         help="simulated seconds per wall-clock second (default 40)")
+    parser.add_argument("--controller", choices=("pd", "rl"), default="pd",
+                        help="the simulated autopilot's AUTO guidance, as cargo-prm sitl "
+                        "--controller (default pd)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_quiet_argument(parser)
     parser.set_defaults(handler=run_demo)
@@ -47,7 +51,11 @@ def run_demo(args: argparse.Namespace) -> int:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     home = (mission.home.lat, mission.home.lon, mission.home.alt_amsl)
-    ap = make_autopilot(f"tcpin:127.0.0.1:{port}", None, home, args.speedup, "pd")
+    if args.controller == "rl":
+        from cargo_prm.torch_policy import single_thread_torch
+
+        single_thread_torch()
+    ap = make_autopilot(f"tcpin:127.0.0.1:{port}", None, home, args.speedup, args.controller)
     stop = threading.Event()
     thread = threading.Thread(target=ap.run, kwargs={"tick": 0.001, "stop": stop}, daemon=True)
     thread.start()
@@ -60,7 +68,12 @@ def run_demo(args: argparse.Namespace) -> int:
         thread.join(timeout=5)
         ap.conn.close()
     summary["swing_violations"] = ap.vehicle.swing_violations
+    summary["controller"] = args.controller
+    summary["max_swing_physics_deg"] = math.degrees(ap.vehicle.max_swing)
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
+    if not args.json:
+        print(f"guidance  {args.controller}; largest swing in the vehicle's 400 Hz physics "
+              f"{summary['max_swing_physics_deg']:.2f} deg")
     print(f"wrote     {args.out}/telemetry.csv, {args.out}/flight.png "
           f"(total {time.monotonic() - t0:.0f} s)")
     return 0

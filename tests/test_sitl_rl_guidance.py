@@ -150,3 +150,10 @@ def test_pd_guidance_flies_as_before():
         [8.02, 21.38, 35.96, 43.0, 46.5, 54.26], abs=1e-9)
     assert ap.vehicle.state[0, :3] == pytest.approx([71.99382268, 71.99346929, 0.0], abs=1e-7)
     assert ap.vehicle.max_swing == pytest.approx(0.15415676676406004, abs=1e-12)
+
+
+def test_alt_band_without_the_rl_guidance_is_refused(capsys):
+    from tests.cli_helpers import one_line, run
+
+    code, _, err = run(capsys, "sitl", "--alt-band", "10,40", "--duration", "1")
+    assert code == 2 and "--controller rl" in one_line(err)
