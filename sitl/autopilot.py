@@ -507,19 +507,20 @@ class Autopilot:
 
     def _ends_at_rest(self, seq: int) -> bool:
         """Is mission item ``seq`` an at-rest arrival for the ``rl`` guidance (a hold, the last
-        waypoint before a landing or the end: :func:`sitl.rl_guidance.at_rest_items`)?"""
-        from sitl.rl_guidance import at_rest_items, next_nav
+        waypoint before a landing or the end: :func:`sitl.rl_guidance.ends_at_rest`)? Always
+        False without it (the PD guidance flies every leg alike)."""
+        if self.vehicle.rl is None:
+            return False
+        from sitl.rl_guidance import ends_at_rest
 
         items = self.store.lists[0]
-        commands = [int(it.command) for it in items]
         holds = [float(it.params[0]) if it.command in (16, 19) else 0.0 for it in items]
-        same = [False] * len(items)
-        for i, it in enumerate(items):
-            j = next_nav(commands, i)
-            if i >= 1 and j is not None and commands[i] in (16, 19) and commands[j] in (16, 19):
-                gap = self._item_target(items[j]) - self._item_target(it)
-                same[i] = bool(np.linalg.norm(gap) < self._acceptance_radius(it))
-        return at_rest_items(commands, holds, same)[seq]
+
+        def same(i: int, j: int) -> bool:
+            gap = self._item_target(items[j]) - self._item_target(items[i])
+            return bool(np.linalg.norm(gap) < self._acceptance_radius(items[i]))
+
+        return ends_at_rest([int(it.command) for it in items], holds, seq, same)
 
     def _item_done(self, item) -> None:
         self._send(mav.MAVLink_mission_item_reached_message(item.seq))

@@ -119,24 +119,21 @@ def next_nav(commands: list[int], i: int) -> int | None:
     return None
 
 
-def at_rest_items(commands: list[int], holds: list[float], same_as_next: list[bool],
-                  legs: tuple[int, ...] = (16, 19)) -> list[bool]:
-    """Per mission item: is it an at-rest arrival (module docstring)? ``commands`` are the
-    items' MAV_CMD numbers, ``holds`` their hold times (s; NaN: none), ``same_as_next[i]``
-    whether the next navigation item's target (:func:`next_nav`) lies within item ``i``'s
-    acceptance radius (a waypoint followed by a hold over it). Only ``legs`` items
-    (NAV_WAYPOINT 16, NAV_LOITER_TIME 19) are flown by the agent; one is at rest when it holds,
-    when the next navigation item is no leg (LAND, RTL) or there is none, or when that item
-    lies on it and is at rest itself."""
-    n = len(commands)
-    out = [False] * n
-    for i in range(n - 1, -1, -1):
-        if commands[i] not in legs:
-            continue
+def ends_at_rest(commands: list[int], holds: list[float], seq: int, same,
+                 legs: tuple[int, ...] = (16, 19)) -> bool:
+    """Is mission item ``seq`` (a leg) an at-rest arrival (module docstring)? ``commands`` are
+    the items' MAV_CMD numbers, ``holds`` their hold times (s; NaN: none), ``same(i, j)`` says
+    whether item ``j``'s target lies within item ``i``'s acceptance radius (a waypoint followed
+    by a hold over it). Only ``legs`` items (NAV_WAYPOINT 16, NAV_LOITER_TIME 19) are flown by
+    the agent; one is at rest when it holds, when the next navigation item (:func:`next_nav`)
+    is no leg (LAND, RTL) or there is none, or when that item lies on it and is at rest
+    itself. Looks only as far ahead as that chain goes."""
+    i = seq
+    while True:
         hold = holds[i] if holds[i] == holds[i] else 0.0
         j = next_nav(commands, i)
         if hold > 0 or j is None or commands[j] not in legs:
-            out[i] = True
-        elif same_as_next[i] and out[j]:
-            out[i] = True
-    return out
+            return True
+        if not same(i, j):
+            return False
+        i = j

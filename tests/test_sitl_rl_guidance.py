@@ -8,7 +8,7 @@ import sitl  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from cargo_prm.missions.mavlink import mission_to_items
 from sitl.autopilot import Autopilot, SitlConfig
 from sitl.mission_store import Item
-from sitl.rl_guidance import RLGuidance, RLGuidanceConfig, at_rest_items
+from sitl.rl_guidance import RLGuidance, RLGuidanceConfig, ends_at_rest
 from sitl.vehicle import Vehicle
 from tests.sitl_helpers import free_port
 
@@ -55,17 +55,22 @@ def _fly(ap: Autopilot, mission, limit_s: float = 200.0) -> list[dict]:
 
 
 def test_at_rest_items_are_the_delivery_point_not_the_waypoints_on_the_way():
+    def kinds(cmds, holds, same_pairs):
+        same = lambda i, j: (i, j) in same_pairs  # noqa: E731
+        return [ends_at_rest(cmds, holds, i, same) if c in (16, 19) else None
+                for i, c in enumerate(cmds)][1:]
+
     # home, take-off, 3 waypoints, a hold over the last one, land
-    cmds = [16, 22, 16, 16, 16, 19, 21]
-    holds = [0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0]
-    same = [False, False, False, False, True, False, False]
-    assert at_rest_items(cmds, holds, same) == [True, False, False, False, True, True, False]
+    assert kinds([16, 22, 16, 16, 16, 19, 21], [0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0],
+                 {(4, 5)}) == [None, False, False, True, True, None]
+    # the same without the hold over it: the waypoint before it stays pass-through
+    assert kinds([16, 22, 16, 16, 16, 16, 21], [0.0] * 7, set()) == \
+        [None, False, False, False, True, None]
     # a waypoint with a hold time is at rest; a DO_ command between legs is skipped; the
     # last waypoint before an RTL (or the end) is at rest
-    cmds = [16, 22, 16, 178, 16, 16, 20]
-    holds = [0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0]
-    assert at_rest_items(cmds, holds, [False] * 7)[2:6] == [True, False, False, True]
-    assert at_rest_items([16, 22, 16, 16], [0.0] * 4, [False] * 4)[2:] == [False, True]
+    assert kinds([16, 22, 16, 178, 16, 16, 20], [0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0], set()) \
+        == [None, True, None, False, True, None]
+    assert kinds([16, 22, 16, 16], [0.0, 0.0, 0.0, float("nan")], set()) == [None, False, True]
 
 
 def test_the_goal_shown_is_on_the_leg_at_most_the_lookahead_away():
