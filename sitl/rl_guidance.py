@@ -12,7 +12,7 @@ Frame: the vehicle's, ENU metres relative to home (z up). Per AUTO waypoint leg
   = the waypoint; a longer PRM-SL leg is tracked along the straight segment the roadmap
   checked (as ArduCopter's waypoint navigation tracks it) instead of being cut across;
 * **pass-through or at rest**: the observation's arrival entry tells the agent's wrapper
-  (:mod:`urban.chained`) which one the item is (:func:`at_rest_items`): intermediate
+  (:mod:`urban.chained`) which one the item is (:func:`ends_at_rest`): intermediate
   waypoints are pass-through (the autopilot switches inside the item's acceptance radius,
   whatever the state, as ArduPilot's WPNAV does); the delivery point (an item with a hold
   time, the last waypoint before a LAND, an RTL or the mission's end) is an at-rest arrival
