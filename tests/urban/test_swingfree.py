@@ -178,17 +178,18 @@ def test_shipped_policy_flies_noisy_tasks_swing_free():
 
 
 def test_sitl_vehicle_flies_to_a_target_with_the_policy():
-    """As ``cargo-prm sitl --controller rl`` flies: the policy behind its swing shield."""
+    """As ``cargo-prm sitl --controller rl`` flies an AUTO leg that ends at rest: the policy
+    behind its swing shield (tests/test_sitl_rl_guidance.py flies whole missions)."""
     from sitl.cli import make_autopilot
     from urban.shield import SwingShield
 
     ap = make_autopilot(f"udpout:127.0.0.1:{free_port()}", None, None, 1.0, "rl", "rtl", 5.0)
     ap.conn.close()
     vehicle = ap.vehicle
-    assert isinstance(vehicle.policy, SwingShield)
+    assert isinstance(vehicle.rl.agent, SwingShield)
     vehicle.armed, vehicle.landed = True, False
-    vehicle.state[0, 2] = 10.0
-    vehicle.target = np.array([8.0, -5.0, 10.0])
+    vehicle.state[0, 2] = 30.0  # in the default band (10-120 m above the ground)
+    vehicle.fly_leg(np.array([8.0, -5.0, 30.0]), at_rest=True)
     for _ in range(int(20.0 / 0.02)):
         vehicle.step(0.02)
     assert np.linalg.norm(vehicle.position - vehicle.target) < 0.5
