@@ -30,6 +30,12 @@ def _describe(key: str, value) -> str:
     return f"{key} {value}"
 
 
+def planner_kind(direction: str) -> str:
+    """What builds a roadmap of this ``direction`` ("directed" or "undirected")."""
+    return ("e.g. PRM-RL, a learned policy's rollouts" if direction == "directed"
+            else "e.g. PRM-SL, straight lines")
+
+
 def file_settings(roadmap: Roadmap) -> dict:
     """The settings a saved roadmap was built with, keyed like :func:`load_for_reuse`'s."""
     return {
@@ -60,6 +66,14 @@ def load_for_reuse(path: Path, planner: LocalPlanner, asked: dict, rebuild: bool
     if rebuild or not path.exists():
         return None
     roadmap = Roadmap.load(path)
+    if roadmap.fingerprint != planner.fingerprint() and roadmap.directed == planner.symmetric:
+        held, wanted = (("a directed", "undirected") if roadmap.directed
+                        else ("an undirected", "directed"))
+        raise RoadmapFileError(
+            f"{path} holds {held} roadmap built by another local planner "
+            f"({planner_kind(held.split()[-1])}), but this run's local planner builds {wanted} "
+            f"ones ({planner_kind(wanted)}); give the matching --local-planner, another "
+            "--roadmap file, or add --rebuild to replace it")
     if roadmap.fingerprint != planner.fingerprint():
         raise RoadmapFileError(
             f"{path} was built for another map or checker settings (fingerprint "
