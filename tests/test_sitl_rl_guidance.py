@@ -74,17 +74,22 @@ def test_at_rest_items_are_the_delivery_point_not_the_waypoints_on_the_way():
 
 
 def test_the_goal_shown_is_on_the_leg_at_most_the_lookahead_away():
-    g = RLGuidance(agent=None, config=RLGuidanceConfig(lookahead=15.0))
+    g = RLGuidance(agent=None, config=RLGuidanceConfig(exact_leg=15.0, lookahead=6.0),
+                   ceiling=100.0)
     a, b = np.array([0.0, 0.0, 20.0]), np.array([100.0, 0.0, 40.0])
-    shown = g.shown_goal(np.array([10.0, 5.0, 22.0]), a, b)  # off the leg, beside it
+    x = np.array([10.0, 5.0, 22.0])  # off the long leg, beside it
+    shown = g.shown_goal(x, a, b)
     u = (b - a) / np.linalg.norm(b - a)
-    s = float(np.dot(np.array([10.0, 5.0, 22.0]) - a, u))
-    assert np.allclose(shown, a + (s + 15.0) * u)
-    assert np.allclose(g.shown_goal(np.array([90.0, 0.0, 38.0]), a, b), b)  # near the end
-    short = np.array([10.0, 0.0, 20.0])  # a PRM-RL leg (<= 15 m): the waypoint itself
-    assert np.allclose(g.shown_goal(a, a, short), short)
+    s = float(np.dot(x - a, u))
+    assert np.allclose(shown, a + (s + 6.0) * u)
+    assert np.allclose(g.shown_goal(np.array([97.0, 0.0, 39.4]), a, b), b)  # near the end
+    # on the long leg the ceiling is 2 m above the leg's higher end near the vehicle
+    assert g.ceiling_on(x, a, b, shown) == pytest.approx(shown[2] + 2.0)
+    short = np.array([12.0, 0.0, 20.0])  # a PRM-RL leg (<= 15 m): the waypoint itself, and
+    assert np.allclose(g.shown_goal(a, a, short), short)  # the band's ceiling
+    assert g.ceiling_on(a, a, short, short) == 100.0
     obs = g.observation(np.r_[a, np.zeros(3), 0.0, 0.0, -1.0, np.zeros(6)], b, at_rest=False)
-    assert obs.shape == (1, 18) and obs[0, 15] == 1.0  # pass-through; no band: nothing near
+    assert obs.shape == (1, 18) and obs[0, 15] == 1.0  # pass-through; 80 m headroom: capped
     assert obs[0, 16] == 1.0 and obs[0, 17] == 1.0
 
 
