@@ -212,7 +212,8 @@ def totals(records: list[dict]) -> dict:
 
 
 def line(r: dict) -> str:
-    if not r["completed"] and r.get("flight_vehicle_s") is None:
+    """One mission's record in words."""
+    if "swing_violations" not in r:  # the SITL did not start
         return f"FAILED ({r.get('error', 'no summary')})"
     swing = "-" if r.get("max_swing_deg") is None else f"{r['max_swing_deg']:.2f} deg"
     t = "-" if r.get("flight_vehicle_s") is None else f"{r['flight_vehicle_s']:.0f} s"
