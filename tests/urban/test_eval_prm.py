@@ -60,3 +60,22 @@ def test_eval_prm_bad_input(tmp_path, capsys, monkeypatch, extra, message):
     assert code == 2, err
     assert pytest.importorskip("re").search(message, one_line(err))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_eval_prm_seeds_are_declared_and_disjoint():
+    from urban.seeds import (
+        PRM_REPORT_SEED,
+        PRM_REPORT_SEEDS,
+        PRM_SELECTION_SEEDS,
+        condition_seed,
+        seed_kind,
+    )
+
+    assert PRM_REPORT_SEED in PRM_REPORT_SEEDS
+    chosen = set(PRM_SELECTION_SEEDS)
+    conditions = {condition_seed(c, "report", r) + k for c in range(7) for r in range(500)
+                  for k in (0, 1)}
+    for seed in PRM_REPORT_SEEDS:  # the seed and the flights' seed + 1
+        assert seed_kind(seed) == seed_kind(seed + 1) == "report"
+        assert not {seed, seed + 1} & (chosen | conditions)
+    assert all(seed_kind(s) == "selection" for s in chosen)
