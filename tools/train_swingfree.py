@@ -14,7 +14,10 @@ steps while the critic learns), then two rounds of distilling the swing shield
 shield labels what it would have flown, the actor regresses onto that; then three rounds of
 the same on the whole chained-flight task (``urban.conditions.training_task()``: 1,024 flights
 per round, flown inside the chained-flight wrapper of :mod:`urban.chained`, whose settings the
-policy's JSON carries), each evaluated on every condition's selection seeds. ``--demos 0
+policy's JSON carries), each evaluated on every condition's selection seeds; last, where the
+shipped wrapper's pass-through approach shaping (``--pass-short``, ``--pass-keep``: chosen
+after training, off in the training flights) is on, the network inside the shipped wrapper on
+the same selection seeds (a ``shipped-wrapper`` row of the history). ``--demos 0
 --algo sac`` learns from scratch; ``--from-policy STEM`` (development) starts the chained-flight
 rounds from a trained policy instead of running the earlier stages.
 
@@ -163,6 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="s: the carrot comes this much closer per m/s towards it")
     parser.add_argument("--pass-lead", type=float, default=0.0,
                         help="a pass-through waypoint is shown this share of its hop farther")
+    parser.add_argument("--pass-short", type=float, default=0.8,
+                        help="m: the shipped wrapper shows a pass-through waypoint this much "
+                        "nearer (urban.chained; chosen after training on selection seeds, so "
+                        "the training flights fly without it)")
+    parser.add_argument("--pass-keep", type=float, default=0.6,
+                        help="... but at least this share of its distance away")
     parser.add_argument("--integral-gain", type=float, default=0.15,
                         help="1/s: the wrapper's integral action near at-rest goals (0: none)")
     parser.add_argument("--band-margin", type=float, default=0.25,
@@ -312,8 +321,8 @@ def main(argv: list[str] | None = None) -> int:
             argv if argv is not None else sys.argv[1:])
         meta = {"obs_dim": OBS_DIM, "act_dim": 3, "hidden": hidden, "activation": "relu",
                 "output": "tanh", "algorithm": args.algo.upper(), "seed": args.seed,
-                "chained": (wrapper_config(args).to_dict() if args.chained_rounds
-                            else None),
+                "chained": (wrapper_config(args, shipped=True).to_dict()
+                            if args.chained_rounds else None),
                 "steps": args.steps, "trained_steps": history[-1]["steps"], "finished": final,
                 "envs": args.envs, "command": command.strip(),
                 "hyperparameters": {k: v for k, v in common.items() if k != "policy_kwargs"},
@@ -343,6 +352,10 @@ def main(argv: list[str] | None = None) -> int:
         history.append(best["row"])
     if args.chained_rounds:
         chained_distill(best, history, args, hidden)
+        row = shipped_wrapper_row(best["state"], args, hidden, history[-1]["steps"])
+        if row is not None:
+            history.append(row)
+            print(json.dumps(row), flush=True)
     save(final=True)
     print(f"wrote {out.with_suffix('.pt')} (selected at {best['row']['steps']} steps)")
     return 0
@@ -382,13 +395,34 @@ def distill_shield(best: dict, history: list[dict], args, hidden: list[int]) -> 
     best.update(state={k: v.clone() for k, v in actor.state_dict().items()}, row=history[-1])
 
 
-def wrapper_config(args):
-    """The chained-flight wrapper (:mod:`urban.chained`) the run trains and ships with."""
+def wrapper_config(args, shipped: bool = False):
+    """The chained-flight wrapper (:mod:`urban.chained`) the run trains with, or (``shipped``)
+    ships with: the same but for the pass-through approach shaping (``--pass-short``,
+    ``--pass-keep``), which was chosen after the shipped weights were trained and is off in
+    the training flights, so that the defaults reproduce those weights."""
     from urban.chained import ChainedConfig
 
     return ChainedConfig(carrot=args.carrot, carrot_speed_gain=args.carrot_speed_gain,
                          pass_lead=args.pass_lead,
+                         pass_short=args.pass_short if shipped else 0.0,
+                         pass_keep=args.pass_keep if shipped else 0.0,
                          integral_gain=args.integral_gain, band_margin=args.band_margin)
+
+
+def shipped_wrapper_row(state: dict, args, hidden: list[int], steps: int) -> dict | None:
+    """The trained network inside the wrapper it ships with, evaluated on every condition's
+    selection seeds, where that wrapper differs from the training one (None otherwise)."""
+    from urban.chained import ChainedFlight
+    from urban.policy import TorchPolicy, build_actor
+
+    if wrapper_config(args, shipped=True) == wrapper_config(args):
+        return None
+    actor = build_actor(OBS_DIM, 3, hidden)
+    actor.load_state_dict(state)
+    policy = TorchPolicy(actor, {"obs_dim": OBS_DIM},
+                         wrapper=ChainedFlight(wrapper_config(args, shipped=True)))
+    return {"steps": steps, "stage": "shipped-wrapper",
+            "conditions": evaluate_conditions(policy, args.condition_tasks)}
 
 
 def evaluate_conditions(policy, n_tasks: int, kind: str = "selection") -> dict[str, dict]:
@@ -520,6 +554,12 @@ def _plot_curve(history: list[dict], target: Path, algo: str, tasks: int) -> Non
                 [min(c["success"] for c in h["conditions"].values()) for h in chained], "-^",
                 color="tab:red",
                 label="chained rounds: worst condition's success (selection)")
+    shipped = [h for h in history if h.get("stage") == "shipped-wrapper"]
+    if shipped:
+        ax.plot([h["steps"] for h in shipped],
+                [min(c["success"] for c in h["conditions"].values()) for h in shipped], "*",
+                color="tab:purple", ms=10,
+                label="shipped wrapper: worst condition's success (selection)")
     shield = [h["steps"] for h in history if h.get("stage") == "shield"]
     if shield:
         ax.axvline(shield[0], color="k", ls=":", lw=0.8, label="shield distillation rounds")

@@ -18,7 +18,11 @@ and in this order:
   closer per m/s flown towards it, down to ``carrot_min``), so that 15-60 m hops look like the
   hops the network was trained on; a pass-through waypoint is shown ``pass_lead`` times its
   hop's length (the distance when the goal appeared) farther, so that the vehicle crosses it
-  in mid-hop, cruising, instead of braking for it;
+  in mid-hop, cruising, instead of braking for it (off in the shipped policy: measured worse);
+  and it is shown ``pass_short`` metres nearer, but at least ``pass_keep`` times its distance
+  away, so that the vehicle enters the waypoint's radius near the end of its braking, with
+  the load settled, instead of in mid-braking with the load swung forward (the residual swing
+  the pass-through rule measures; the price is a slower crossing);
 * **band guard** (extended observation only): the vertical command is clamped so that the
   quadrotor can still stop ``band_margin`` under its ceiling, and the load ``band_margin`` over
   its floor, braking at ``band_brake`` (m/s^2) within ``band_time`` seconds
@@ -45,6 +49,8 @@ class ChainedConfig:
 
     carrot: float | None = 15.0  # m, farthest goal shown to the network
     pass_lead: float = 0.0  # a pass-through goal is shown this share of its hop farther
+    pass_short: float = 0.0  # m: a pass-through goal is shown this much nearer ...
+    pass_keep: float = 0.0  # ... but at least this share of its distance away
     carrot_speed_gain: float = 0.0  # s: the carrot comes this much closer per m/s towards it
     carrot_min: float = 6.0  # m, the carrot's nearest
     integral_gain: float = 0.15  # 1/s
@@ -122,7 +128,8 @@ class ChainedFlight:
             carrot = np.clip(c.carrot - c.carrot_speed_gain * np.maximum(toward, 0.0),
                              min(c.carrot_min, c.carrot), c.carrot)
             lead = c.pass_lead * self._hop[:, None]
-            shown = np.minimum(np.where(passing[:, None], dist + lead, dist), carrot)
+            ahead = np.maximum(dist + lead - c.pass_short, c.pass_keep * (dist + lead))
+            shown = np.minimum(np.where(passing[:, None], ahead, dist), carrot)
             rel = rel * (shown / np.maximum(dist, 1e-9))
         obs[:, 0:3] = rel / POS_SCALE
         return obs

@@ -85,3 +85,16 @@ def test_config_round_trips_and_rejects_unknown_settings():
     assert ChainedConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="unknown"):
         ChainedConfig.from_dict({"carot": 3.0})
+
+
+def test_pass_through_goal_is_shown_nearer_but_never_closer_than_its_share():
+    wrap = ChainedFlight(ChainedConfig(carrot=15.0, pass_short=0.8, pass_keep=0.6,
+                                       integral_gain=0.0))
+    far = wrap.observe(_obs([6.0, 8.0, 0.0], passing=1.0))  # 10 m: shown 9.2 m, same direction
+    assert np.allclose(far[0, 0:3] * POS_SCALE, [6.0 * 0.92, 8.0 * 0.92, 0.0], atol=1e-5)
+    near = wrap.observe(_obs([1.2, 0.0, 0.0], passing=1.0))  # 1.2 m: 0.4 m < 0.6 x 1.2 m
+    assert near[0, 0] * POS_SCALE == pytest.approx(0.72, abs=1e-5)
+    rest = ChainedFlight(wrap.config).observe(_obs([6.0, 8.0, 0.0]))  # at-rest goals: as is
+    assert np.allclose(rest[0, 0:3] * POS_SCALE, [6.0, 8.0, 0.0], atol=1e-5)
+    long = ChainedFlight(wrap.config).observe(_obs([40.0, 0.0, 0.0], passing=1.0))
+    assert long[0, 0] * POS_SCALE == pytest.approx(15.0, abs=1e-4)  # the carrot still clamps

@@ -39,7 +39,13 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     assert chained[1]["steps"] > chained[0]["steps"] == shield[-1]["steps"]
     assert set(chained[1]["conditions"]) == set(CONDITIONS)
     assert meta["selected"] == chained[-1]  # the distilled policy is the one written
-    assert ChainedConfig.from_dict(meta["chained"]) == ChainedConfig(carrot=15.0)
+    # it ships with the pass-through approach shaping the training flights flew without,
+    # evaluated in a last history row
+    assert ChainedConfig.from_dict(meta["chained"]) == ChainedConfig(carrot=15.0,
+                                                                     pass_short=0.8,
+                                                                     pass_keep=0.6)
+    shipped = meta["history"][-1]
+    assert shipped["stage"] == "shipped-wrapper" and set(shipped["conditions"]) == set(CONDITIONS)
     state = __import__("torch").load(out.with_suffix(".pt"), weights_only=True)
     assert set(state) == {"0.weight", "0.bias", "2.weight", "2.bias", "4.weight", "4.bias"}
     assert meta["command"].startswith("python tools/train_swingfree.py --algo td3bc")
