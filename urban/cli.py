@@ -23,7 +23,7 @@ DEFAULT_CONNECTION_DISTANCE = 100.0
 MISSION_SUFFIXES = (".plan", ".waypoints", ".txt", ".kml", ".geojson")
 
 
-CONTROLLERS = ("rl", "rl-net", "pd", "pd+shield", "mpc")
+CONTROLLERS = ("rl", "rl-net", "pd", "pd+shield", "mpc", "tracker")
 CONDITIONS = ("baseline", "long-hops", "moving-start", "wind-gusts", "heavy-load",
               "pass-through", "near-limits")  # urban.conditions.CONDITIONS, without importing
 
@@ -100,10 +100,12 @@ def register(parser: argparse.ArgumentParser) -> None:
                     "(urban/shield.py), which replaces a command forecast to swing the load "
                     "past the bound; rl-net: the same policy network alone, no shield; pd: a "
                     "naive proportional-derivative position controller that ignores the "
-                    "swing; pd+shield: that PD behind the same shield; mpc: a CasADi "
-                    "minimum-time plan within 60%% of the bound per task, flown by a tracker "
-                    "(rest-to-rest conditions only); several separated by commas; all: every "
-                    "one of them (default all)")
+                    "swing; pd+shield: that PD behind the same shield; mpc: a receding-"
+                    "horizon linear MPC (urban/linear_mpc.py: one OSQP QP per flight and "
+                    "control step from the measured state, warm-started; every condition); "
+                    "tracker: a CasADi minimum-time plan within 60%% of the bound per task, "
+                    "flown by a tracker (rest-to-rest conditions only); several separated by "
+                    "commas; all: every one of them (default all)")
     ev.add_argument("--reference-tasks", type=non_negative_int, default=100,
                     help="the first N tasks of each condition get a CasADi minimum-time plan "
                     "with the full swing bound, the time reference (flights from rest only; "
@@ -461,6 +463,10 @@ def _fly_controllers(names, tasks, seed, task, params, args, progress):
             controller.name = name
         elif name in ("pd", "pd+shield"):
             controller = PDController(a_max=task.action_scale)
+        elif name == "mpc":
+            from urban.linear_mpc import LinearMPC
+
+            controller = LinearMPC(params, task)
         else:
             from urban.trajopt import TrajectoryTracker
 
@@ -469,6 +475,7 @@ def _fly_controllers(names, tasks, seed, task, params, args, progress):
                       flush=True)
                 continue
             controller = TrajectoryTracker(len(tasks), params, task)
+            controller.name = name
         if name in ("rl", "pd+shield"):  # these fly behind the swing shield
             from urban.shield import SwingShield
 
@@ -516,3 +523,11 @@ def _print_table(condition: str, rows: list[dict]) -> None:
                   f"{shield.get('fallback_share', 0.0):.0%} of those no candidate was "
                   f"forecast under its threshold ({shield.get('unverified_share', 0.0):.0%}"
                   " not even the recovery command): the margin kept the bound there")
+        if "mpc" in row:
+            mpc = row["mpc"]
+            statuses = ", ".join(f"{k} {v}" for k, v in sorted(mpc["statuses"].items()))
+            print(f"  {row['controller']}: {mpc['solves']} QP solves, one per flight and "
+                  f"control step: mean {mpc['mean_solve_ms']:.2f} ms, 99th percentile "
+                  f"{mpc['p99_solve_ms']:.2f} ms, worst {mpc['max_solve_ms']:.2f} ms "
+                  f"({statuses}); the softened constraints needed slack in "
+                  f"{mpc['slack_steps']} solves")

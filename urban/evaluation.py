@@ -30,11 +30,12 @@ class ControllerResult:
     step_s: float  # compute time per control step for one robot (s)
     batch_step_s: float  # compute time per control step for the whole batch (s)
     history: np.ndarray  # (steps, 2) distance to goal and swing of task 0
-    solve_s: float | None = None  # mean CasADi solve time per task
+    solve_s: float | None = None  # mean solve time: per task (a planner), per step (the MPC)
     intervention_rate: float | None = None  # share of flying steps a shield's command replaced
     timeout: np.ndarray | None = None  # bool (n,): neither arrived nor violated in time
     band_violation: np.ndarray | None = None  # bool (n,): crossed the ceiling or the floor
-    shield_stats: dict | None = None  # a shield's counts (see urban.shield.SwingShield)
+    shield_stats: dict | None = None  # a shield's or the MPC's counts (``controller.stats()``)
+    stats_key: str = "shield"  # the row's key for them
 
     def row(self, optimum: np.ndarray | None) -> dict:
         ok = self.success
@@ -62,7 +63,7 @@ class ControllerResult:
             "solve_ms": None if self.solve_s is None else self.solve_s * 1e3,
             **({} if self.intervention_rate is None
                else {"shield_interventions": self.intervention_rate}),
-            **({} if self.shield_stats is None else {"shield": self.shield_stats}),
+            **({} if self.shield_stats is None else {self.stats_key: self.shield_stats}),
         }
 
 
@@ -113,6 +114,8 @@ def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
     with resolve(progress).task(f"{controller.name}: flying", total=horizon,
                                 unit="steps") as flights:
         while not done.all():
+            if hasattr(controller, "live"):  # a controller that skips ended flights
+                controller.live = ~done
             t0 = time.perf_counter()
             actions = controller.act(obs)
             act_time += time.perf_counter() - t0
@@ -141,11 +144,15 @@ def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
     if getattr(controller, "solve_times", None):
         solve_s = float(np.mean(controller.solve_times))
     stats = controller.stats() if hasattr(controller, "stats") else None  # before the timing
+    if solve_s is None and stats and stats.get("mean_solve_ms") is not None:
+        solve_s = stats["mean_solve_ms"] / 1e3  # a receding-horizon controller: per step
+    if hasattr(controller, "live"):
+        controller.live = None
     single = _single_robot_step_time(controller, obs[:1])
     return ControllerResult(controller.name, success, violation, t_goal, max_swing, residual,
                             single, act_time / max(calls, 1), np.asarray(history), solve_s,
                             replaced / max(flying, 1) if shielded else None, timeout, band,
-                            stats)
+                            stats, getattr(controller, "stats_key", "shield"))
 
 
 def switch_states(n: int, task: TaskConfig, params: QuadLoadParams, rng: np.random.Generator,
@@ -155,7 +162,8 @@ def switch_states(n: int, task: TaskConfig, params: QuadLoadParams, rng: np.rand
     depends on no trained weights) flies from rest towards a pass-through waypoint ``hop``
     metres away (uniform; direction as the task's goals) in ``task``'s noise and wind, and the
     state is taken at the control step it enters the waypoint's radius (the executive's
-    switch). The few flights that never get there are flown again with fresh waypoints."""
+    switch). The few flights that never get there are flown again with fresh waypoints; where
+    none of a round gets there (a time limit too short), :class:`InputError`."""
     from dataclasses import replace
 
     from urban.controllers import PDController
@@ -180,6 +188,12 @@ def switch_states(n: int, task: TaskConfig, params: QuadLoadParams, rng: np.rand
             caught[new] = sim.state[new]
             done |= ok | bad | trunc
         got = caught[np.isfinite(caught[:, 0])]
+        if not len(got):  # a time limit too short to reach any waypoint: no endless loop
+            from cargo_prm.errors import InputError
+
+            raise InputError(f"no flight reached a waypoint {hop[0]:g}-{hop[1]:g} m away "
+                             f"within the task's {task.time_limit:g} s time limit, so there "
+                             "are no waypoint-switch starts; give the task a longer time limit")
         got[:, 0:3] = 0.0
         out = np.concatenate([out, got])
     return out[:n]

@@ -25,7 +25,9 @@ not converge within 500 iterations on any of the tasks tried, from a straight-li
 from a guess flown by a swing-damped PD law, so :func:`reference_times` gives no reference
 there. A receding-horizon MPC built on this planner (re-planning every 0.25 s from the
 measured state, warm-started from the shifted previous plan) failed the same way on its first
-re-plan (IPOPT's iteration limit) and is not part of the product.
+re-plan (IPOPT's iteration limit) and is not part of the product; the receding-horizon
+controller of the evaluation is the linear MPC of :mod:`urban.linear_mpc` (a QP per control
+step, which converges from any start).
 """
 
 from __future__ import annotations

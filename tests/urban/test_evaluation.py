@@ -33,3 +33,18 @@ def test_progress_counts_steps_against_the_horizon():
     simulated = [float(line.split("simulated ")[1].split(" ")[0]) for line in lines[:-1]]
     assert simulated[-1] == pytest.approx(steps[-1] * task.control_dt, abs=0.051)
     assert len(result.success) == 4
+
+
+def test_switch_states_refuse_a_time_limit_too_short_instead_of_looping():
+    from dataclasses import replace
+
+    from cargo_prm.errors import InputError
+    from urban.conditions import condition_task
+    from urban.evaluation import switch_states
+
+    task = replace(condition_task("moving-start"), time_limit=0.5)
+    with pytest.raises(InputError, match="longer time limit"):
+        switch_states(3, task, QuadLoadParams(), np.random.default_rng(0))
+    states = switch_states(2, condition_task("moving-start"), QuadLoadParams(),
+                           np.random.default_rng(0), hop=(3.0, 4.0))
+    assert states.shape == (2, 15) and np.linalg.norm(states[:, 3:6], axis=1).min() > 0.1

@@ -118,10 +118,14 @@ def test_eval_controller_prints_a_table_and_writes_a_picture(tmp_path, capsys):
                          "6", "--reference-tasks", "2", "--plot", str(plot), "--json", str(table))
     assert code == 0, err
     rows = json.loads(table.read_text())["baseline"]["rows"]
-    assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc"]
-    mpc = rows[4]
-    assert mpc["success"] >= 5 / 6 and mpc["solve_ms"] > 0
-    assert mpc["time_vs_optimum"] > 1.0  # slower than the full-bound reference it plans under
+    assert [r["controller"] for r in rows] == ["rl", "rl-net", "pd", "pd+shield", "mpc",
+                                               "tracker"]
+    mpc, tracker = rows[4], rows[5]
+    assert mpc["success"] >= 5 / 6 and mpc["violations"] == 0
+    assert mpc["mpc"]["solves"] > 6 * 20 and mpc["solve_ms"] > 0  # one QP per flight and step
+    assert "QP solves, one per flight and control step" in out
+    assert tracker["success"] >= 5 / 6 and tracker["solve_ms"] > 0
+    assert tracker["time_vs_optimum"] > 1.0  # slower than the full-bound reference it plans under
     assert rows[2]["violations"] >= 5  # the naive PD swings past the bound
     assert 0.0 <= rows[0]["shield_interventions"] < 0.5  # the shielded policy reports its share
     assert "shield_interventions" not in rows[1]  # the network alone has no shield
@@ -145,12 +149,12 @@ def test_eval_controller_conditions_wind_and_declared_seeds(tmp_path, capsys):
     row = entry["rows"][0]
     assert row["tasks"] == 4 and {"timeouts", "band_violations", "violations"} <= set(row)
     code, out, err = run(capsys, "urban", "eval-controller", "--condition", "pass-through",
-                         "--controller", "mpc,pd", "--tasks", "2", "--seed", "7",
+                         "--controller", "tracker,mpc,pd", "--tasks", "2", "--seed", "7",
                          "--plot", str(plot), "--json", str(table))
     assert code == 0, err
-    assert "(training set)" in out and "skipping  mpc" in out
+    assert "(training set)" in out and "skipping  tracker" in out
     assert [r["controller"] for r in json.loads(table.read_text())["pass-through"]["rows"]] \
-        == ["pd"]
+        == ["mpc", "pd"]
     code, _, err = run(capsys, "urban", "eval-controller", "--controller", "rl,lqr")
     assert code == 2 and "unknown controller 'lqr'" in err
     code, _, err = run(capsys, "urban", "eval-controller", "--wind", "-1", "--tasks", "2")
