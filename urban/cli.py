@@ -528,6 +528,7 @@ def _print_table(condition: str, rows: list[dict]) -> None:
             statuses = ", ".join(f"{k} {v}" for k, v in sorted(mpc["statuses"].items()))
             print(f"  {row['controller']}: {mpc['solves']} QP solves, one per flight and "
                   f"control step: mean {mpc['mean_solve_ms']:.2f} ms, 99th percentile "
-                  f"{mpc['p99_solve_ms']:.2f} ms, worst {mpc['max_solve_ms']:.2f} ms "
+                  f"{mpc['p99_solve_ms']:.2f} ms, worst {mpc['max_solve_ms']:.2f} ms, "
+                  f"{mpc['over_control_period']} slower than the control period "
                   f"({statuses}); the softened constraints needed slack in "
                   f"{mpc['slack_steps']} solves")

@@ -296,12 +296,14 @@ class LinearMPC:
         self._b = np.zeros((b, 3))
 
     def stats(self) -> dict:
-        """Solves, mean and worst solve time (ms), OSQP statuses, steps that needed slack."""
+        """Solves, mean, 99th-percentile and worst solve time (ms), solves slower than the
+        control period, OSQP statuses, solves whose plan needed slack."""
         times = np.asarray(self.solve_s) * 1e3
         return {"solves": int(len(times)),
                 "mean_solve_ms": float(times.mean()) if len(times) else None,
                 "p99_solve_ms": float(np.percentile(times, 99)) if len(times) else None,
                 "max_solve_ms": float(times.max()) if len(times) else None,
+                "over_control_period": int((times > self.task.control_dt * 1e3).sum()),
                 "statuses": dict(self.statuses), "slack_steps": int(self.slack_steps)}
 
     # ------------------------------------------------------------------ control
