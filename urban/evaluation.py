@@ -74,8 +74,10 @@ def fly(controller, tasks: np.ndarray | Tasks, seed: int, task: TaskConfig,
 
     A controller with ``reset`` is told the tasks: a planner (with ``solve_times``) gets
     ``reset(index, tasks, progress=...)`` (or, for one that plans from rest only, the goal
-    offsets), others ``reset(index, offsets)`` or ``reset()``. ``progress`` reports a planning
-    controller's solves, then the control steps flown against the horizon (``time_limit /
+    offsets), others ``reset(index, offsets)`` or ``reset()``. A controller with a ``live``
+    attribute is given the (n,) mask of flights still under way before each step (the MPC
+    solves for those only), and ``None`` before the single-robot timing. ``progress`` reports
+    a planning controller's solves, then the control steps flown against the horizon (``time_limit /
     control_dt``; the batch ends sooner once every flight ended), with the simulated time (s)
     and the flights ended.
     """
