@@ -177,6 +177,29 @@ def test_shipped_policy_flies_noisy_tasks_swing_free():
     assert np.degrees(np.nanmean(result.residual_swing)) < 2.0
 
 
+def test_shipped_policy_crosses_pass_through_waypoints_with_the_load_settled():
+    """Through its wrapper's pass-through approach shaping the shipped network enters a
+    pass-through waypoint's radius with a mean residual swing under 2 degrees (without the
+    shaping, the same flights: about 3.3 degrees, entered in mid-braking)."""
+    from dataclasses import replace
+
+    from urban.chained import ChainedFlight
+    from urban.conditions import condition_task
+    from urban.evaluation import condition_tasks
+    from urban.policy import TorchPolicy
+
+    task, params = condition_task("pass-through"), QuadLoadParams()
+    tasks = condition_tasks(40, task, params, 2026)  # a training-set seed
+    policy = TorchPolicy.load()
+    shaped = fly(policy, tasks, 2027, task, params)
+    assert shaped.success.all() and not shaped.violation.any()
+    assert np.degrees(np.nanmean(shaped.residual_swing)) < 2.0
+    policy.wrapper = ChainedFlight(replace(policy.wrapper.config, pass_short=0.0,
+                                           pass_keep=0.0))
+    plain = fly(policy, tasks, 2027, task, params)
+    assert np.nanmean(plain.residual_swing) > 1.5 * np.nanmean(shaped.residual_swing)
+
+
 def test_sitl_vehicle_flies_to_a_target_with_the_policy():
     """As ``cargo-prm sitl --controller rl`` flies: the policy behind its swing shield."""
     from sitl.cli import make_autopilot
