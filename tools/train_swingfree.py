@@ -166,11 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="s: the carrot comes this much closer per m/s towards it")
     parser.add_argument("--pass-lead", type=float, default=0.0,
                         help="a pass-through waypoint is shown this share of its hop farther")
-    parser.add_argument("--pass-short", type=float, default=0.8,
+    parser.add_argument("--pass-short", type=float, default=0.9,
                         help="m: the shipped wrapper shows a pass-through waypoint this much "
                         "nearer (urban.chained; chosen after training on selection seeds, so "
                         "the training flights fly without it)")
-    parser.add_argument("--pass-keep", type=float, default=0.6,
+    parser.add_argument("--pass-keep", type=float, default=0.75,
                         help="... but at least this share of its distance away")
     parser.add_argument("--integral-gain", type=float, default=0.15,
                         help="1/s: the wrapper's integral action near at-rest goals (0: none)")

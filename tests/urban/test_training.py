@@ -42,8 +42,8 @@ def test_training_from_demonstrations_writes_a_loadable_policy(tmp_path, monkeyp
     # it ships with the pass-through approach shaping the training flights flew without,
     # evaluated in a last history row
     assert ChainedConfig.from_dict(meta["chained"]) == ChainedConfig(carrot=15.0,
-                                                                     pass_short=0.8,
-                                                                     pass_keep=0.6)
+                                                                     pass_short=0.9,
+                                                                     pass_keep=0.75)
     shipped = meta["history"][-1]
     assert shipped["stage"] == "shipped-wrapper" and set(shipped["conditions"]) == set(CONDITIONS)
     state = __import__("torch").load(out.with_suffix(".pt"), weights_only=True)
