@@ -26,6 +26,7 @@ import numpy as np
 from cargo_prm.errors import NoPathError
 from cargo_prm.executive import Executive
 from cargo_prm.resources import scenes_dir
+from cargo_prm.sampling import NodeSampler
 from indoor.agent_eval import fly
 from indoor.nav_sim import DiffDriveSim, NavTask
 from indoor.prm_rl import (
@@ -135,29 +136,50 @@ def _queries(world: IndoorWorld, n: int, min_distance: float, rng) -> tuple[np.n
 
 
 def build_roadmaps(world: IndoorWorld, policy, config: RLPlannerConfig, nodes: int,
-                   distance: float, seed: int, progress=None, lazy: bool = False):
+                   distance: float, seed: int, progress=None, lazy: bool = False,
+                   sampler: NodeSampler | None = None):
     """PRM-SL and PRM-RL roadmaps on the same nodes; returns both, the RL planner and stats.
 
     ``lazy``: the PRM-RL roadmap is geometric (a :class:`cargo_prm.lazy.LazyRoadmap`), its
-    edges validated by the queries (its stats then count the validated candidates only)."""
+    edges validated by the queries (its stats then count the validated candidates only).
+    ``sampler``: how the nodes are drawn (default uniform: :meth:`Roadmap.build`'s nodes;
+    ``bridge``: :class:`cargo_prm.sampling.NodeSampler`'s mix, seeded by ``seed``)."""
     from cargo_prm.roadmap import Roadmap
 
+    sampler = sampler or NodeSampler()
+    meta_sl = {**world.meta(), "sampler": sampler.describe()}
     t0 = time.perf_counter()
-    sl = Roadmap.build(world.space, world.planner, nodes, connection_distance=distance,
-                       seed=seed, meta=world.meta())
+    if sampler.kind == "uniform":
+        node_xy = None
+        sl = Roadmap.build(world.space, world.planner, nodes, connection_distance=distance,
+                           seed=seed, meta=meta_sl)
+    else:
+        node_xy, _ = sampler.sample(world.space, world.checker, nodes,
+                                    np.random.default_rng(seed))
+        sl = Roadmap.from_nodes(world.space, world.planner, node_xy,
+                                connection_distance=distance, meta=meta_sl)
     t_sl = time.perf_counter() - t0
     planner = make_rl_planner(world, policy, config)
     t1 = time.perf_counter()
-    meta = {**world.meta(), "policy": policy.name}
+    meta = {**meta_sl, "policy": policy.name}
     if lazy:
-        from cargo_prm.lazy import LazyRoadmap
-        rl = LazyRoadmap.build(world.space, planner, nodes, estimate=lazy_estimate(world),
-                               connection_distance=distance, seed=seed, meta=meta,
-                               progress=progress)
+        from cargo_prm.lazy import DeferredPlanner, LazyRoadmap
+        if node_xy is None:
+            rl = LazyRoadmap.build(world.space, planner, nodes, estimate=lazy_estimate(world),
+                                   connection_distance=distance, seed=seed, meta=meta,
+                                   progress=progress)
+        else:
+            rl = LazyRoadmap.unvalidated(Roadmap.from_nodes(
+                world.space, DeferredPlanner(planner, lazy_estimate(world)), node_xy,
+                connection_distance=distance, meta=meta, progress=progress))
         return sl, rl, planner, {"prm-sl": _stats(sl, t_sl), "lazy_geometric_s":
                                  time.perf_counter() - t1}
-    rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
-                       meta=meta, progress=progress)
+    if node_xy is None:
+        rl = Roadmap.build(world.space, planner, nodes, connection_distance=distance, seed=seed,
+                           meta=meta, progress=progress)
+    else:
+        rl = Roadmap.from_nodes(world.space, planner, node_xy, connection_distance=distance,
+                                meta=meta, progress=progress)
     t_rl = time.perf_counter() - t1
     stats = {}
     for name, rm, secs in (("prm-sl", sl, t_sl), ("prm-rl", rl, t_rl)):
@@ -261,6 +283,7 @@ def eval_prm(args, progress=None) -> dict:
                   "env1-3": [scenes_dir() / f"indoor/env{i}.txt" for i in (1, 2, 3)]}
     config = rl_config_from(args)
     result: dict = {"policy": policy.name, "seed": args.seed, "min_distance_m": args.min_distance,
+                    "sampler": sampler_from(args).describe(),
                     "rl_planner": {"rollouts": config.n_rollouts, "threshold": config.threshold,
                                    "confidence": config.confidence}, "groups": {}}
     for group, maps in groups.items():
@@ -279,7 +302,8 @@ def eval_prm(args, progress=None) -> dict:
                                                       and not small)
             t_build = time.perf_counter()
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
-                                                    args.seed, progress=progress, lazy=lazy)
+                                                    args.seed, progress=progress, lazy=lazy,
+                                                    sampler=sampler_from(args))
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
@@ -358,6 +382,15 @@ def paired_path_ratios(per_method: dict) -> dict:
         out[method] = {"queries": int(both.sum()),
                        "mean_ratio": float(ratio.mean()) if both.any() else None}
     return out
+
+
+def sampler_from(args) -> NodeSampler:
+    """The node sampler of ``--sampler`` and ``--bridge-share`` (absent: uniform)."""
+    kind = getattr(args, "sampler", None) or "uniform"
+    if kind == "uniform":
+        return NodeSampler()
+    return NodeSampler(kind, bridge_share=getattr(args, "bridge_share", None)
+                       or NodeSampler.bridge_share)
 
 
 def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:

@@ -18,7 +18,11 @@ Clopper-Pearson bound >= 0.85, an edge stops once it cannot pass):
   ``model.predict(obs, deterministic=True)`` (the shipped weights loaded into the SB3 model).
 
 Each rollout uses the same per-edge noise key in both, so the verdicts must agree exactly (the
-script checks it). Printed: edges/s and rollout steps/s of each, and their ratio. Then, unless
+script checks it). Printed: edges/s and rollout steps/s of each, and their ratio, warm against
+warm (the batched validator's second call on the same edges with a fresh planner, the peer
+after one warm-up edge, both with their planner or env and model built beforehand); the cold
+first batched call of the process (numba loading its cached kernels, torch's first operators)
+is printed beside it. Then, unless
 ``--skip-build``, the PRM-RL roadmap build time on the office map (eval-prm's settings).
 One torch thread.
 
@@ -89,13 +93,20 @@ def sb3_model(policy, env):
     return model
 
 
-def per_edge_loop(world, policy, a, b, config: RLPlannerConfig, planner):
-    """The peer: gymnasium env + SB3 predict, one rollout at a time, same keys and rule."""
+def peer_env(world, policy, config: RLPlannerConfig):
+    """The peer's gymnasium env and SB3 model (built once, outside the timed loop, as the
+    batched validator's planner is)."""
     from indoor.nav_env import DiffDriveNavEnv
 
     env = DiffDriveNavEnv(maps=[world.raw], robot=robot_for(world), task=ROLLOUT_TASK,
                           handover=config.handover)
-    model = sb3_model(policy, env)
+    return env, sb3_model(policy, env)
+
+
+def per_edge_loop(world, policy, a, b, config: RLPlannerConfig, planner, peer=None):
+    """The peer: gymnasium env + SB3 predict, one rollout at a time, same keys and rule
+    (``peer``: its (env, model) from :func:`peer_env`, built here when None)."""
+    env, model = peer or peer_env(world, policy, config)
     n, need = config.n_rollouts, planner.min_successes()
     wins = np.zeros(len(a), dtype=np.int64)
     steps = 0
@@ -165,13 +176,26 @@ def bench_loop(args, world, policy, config) -> int:
     print(f"map {args.map}, {len(a)} candidate edges, N = {args.rollouts}, policy "
           f"{policy.name} ({policy.meta.get('algorithm')})")
 
+    # cold: the first batched call of the process (numba loads its cached kernels, torch
+    # sets up its first operators); then warm: a fresh planner on the same edges, and the
+    # peer after one warm-up edge. The ratio compares warm with warm.
+    cold = make_rl_planner(world, policy, config)
+    t0 = time.perf_counter()
+    first = cold.connect(a, b)
+    t_cold = time.perf_counter() - t0
     planner = make_rl_planner(world, policy, config)
     t0 = time.perf_counter()
     batched = planner.connect(a, b)
     t_batch = time.perf_counter() - t0
     steps_batch = planner.rollout_steps
+    if not (np.array_equal(first.ok, batched.ok) and np.array_equal(first.cost, batched.cost)):
+        print("the cold and warm batched runs disagree", file=sys.stderr)
+        return 1
+    peer = peer_env(world, policy, config)
+    wa, wb = candidate_edges(world, 1, args.seed + 2)
+    per_edge_loop(world, policy, wa, wb, config, planner, peer)  # warm-up edge, not timed
     t0 = time.perf_counter()
-    wins, steps_loop = per_edge_loop(world, policy, a, b, config, planner)
+    wins, steps_loop = per_edge_loop(world, policy, a, b, config, planner, peer)
     t_loop = time.perf_counter() - t0
     loop_ok = planner.accept(wins)
     agree = np.array_equal(loop_ok, batched.ok)
@@ -181,7 +205,9 @@ def bench_loop(args, world, policy, config) -> int:
     for name, secs, steps in rows:
         print(f"{name:<28} {secs:>8.2f} {len(a) / secs:>9.1f} {steps:>9d} "
               f"{steps / secs:>10.0f}")
-    print(f"speed-up (edges/s): {t_loop / t_batch:.0f}x; same verdicts: {agree} "
+    print(f"batched cold (first call of the process, same edges): {t_cold:.2f} s, "
+          f"{t_loop / t_cold:.0f}x the per-edge loop")
+    print(f"speed-up (edges/s, warm): {t_loop / t_batch:.0f}x; same verdicts: {agree} "
           f"({int(batched.ok.sum())} of {len(a)} edges kept)")
     if not agree:
         print("verdicts differ: the batched and per-edge validators disagree", file=sys.stderr)
