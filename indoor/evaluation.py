@@ -48,6 +48,12 @@ EXECUTIVE = Executive(switch_radius=0.5, goal_radius=0.3, time_limit=1800.0)
 # DDPG+PRM paper's 350 nodes and 3 m
 SMALL_ROADMAP = (350, 3.0)
 OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
+# node samplers: the small maps keep the DDPG+PRM paper's uniform nodes; on the office 30 % of
+# the nodes come from bridge tests in its 1 m doors (a midpoint in the gap and a node 1 m to
+# either side along the door's normal), chosen on selection seeds 0-1 (PRM-RL had no path for
+# many door-bound queries with uniform nodes only)
+SMALL_SAMPLER = NodeSampler()
+OFFICE_SAMPLER = NodeSampler("bridge", bridge_share=0.3, sigma=0.6, flank=1.0)
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
 
 
@@ -283,7 +289,8 @@ def eval_prm(args, progress=None) -> dict:
                   "env1-3": [scenes_dir() / f"indoor/env{i}.txt" for i in (1, 2, 3)]}
     config = rl_config_from(args)
     result: dict = {"policy": policy.name, "seed": args.seed, "min_distance_m": args.min_distance,
-                    "sampler": sampler_from(args).describe(),
+                    "sampler": {"small maps": sampler_from(args, True).describe(),
+                                "large maps": sampler_from(args, False).describe()},
                     "rl_planner": {"rollouts": config.n_rollouts, "threshold": config.threshold,
                                    "confidence": config.confidence}, "groups": {}}
     for group, maps in groups.items():
@@ -303,7 +310,7 @@ def eval_prm(args, progress=None) -> dict:
             t_build = time.perf_counter()
             sl, rl, planner, stats = build_roadmaps(world, policy, config, nodes, distance,
                                                     args.seed, progress=progress, lazy=lazy,
-                                                    sampler=sampler_from(args))
+                                                    sampler=sampler_from(args, small))
             rng = np.random.default_rng([args.seed, mi])
             starts, goals = _queries(world, n, args.min_distance, rng)
             headings = rng.uniform(-np.pi, np.pi, n)
@@ -384,13 +391,20 @@ def paired_path_ratios(per_method: dict) -> dict:
     return out
 
 
-def sampler_from(args) -> NodeSampler:
-    """The node sampler of ``--sampler`` and ``--bridge-share`` (absent: uniform)."""
-    kind = getattr(args, "sampler", None) or "uniform"
+def sampler_from(args, small: bool = False) -> NodeSampler:
+    """The node sampler of ``--sampler`` and ``--bridge-share``; without ``--sampler`` the
+    map's default: :data:`SMALL_SAMPLER` on the small maps, :data:`OFFICE_SAMPLER` on the
+    office-sized ones."""
+    kind = getattr(args, "sampler", None)
+    share = getattr(args, "bridge_share", None)
+    if kind is None:
+        default = SMALL_SAMPLER if small else OFFICE_SAMPLER
+        return default if share is None or default.kind == "uniform" else \
+            replace(default, bridge_share=share)
     if kind == "uniform":
         return NodeSampler()
-    return NodeSampler(kind, bridge_share=getattr(args, "bridge_share", None)
-                       or NodeSampler.bridge_share)
+    return NodeSampler(kind, bridge_share=OFFICE_SAMPLER.bridge_share if share is None
+                       else share)
 
 
 def rl_config_from(args, seed: int | None = None) -> RLPlannerConfig:

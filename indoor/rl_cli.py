@@ -110,13 +110,14 @@ def register(sub) -> None:
                      help="validate PRM-RL edges lazily (only those the queries' paths need) "
                           "on large maps (default: the office), on all maps, or on none "
                           "(every candidate edge, eagerly)")
-    prm.add_argument("--sampler", choices=SAMPLERS, default="uniform",
-                     help="roadmap nodes: uniform in the free space, or bridge (a share of "
-                          "them from bridge tests in narrow passages, each with a node on "
-                          "either side along the passage's normal; cargo_prm.sampling)")
+    prm.add_argument("--sampler", choices=SAMPLERS,
+                     help="roadmap nodes on every map: uniform in the free space, or bridge "
+                          "(a share of them from bridge tests in narrow passages, each with a "
+                          "node on either side along the passage's normal; "
+                          "cargo_prm.sampling). Default: uniform on the small maps, bridge "
+                          "on the office")
     prm.add_argument("--bridge-share", type=unit_fraction,
-                     help="share of the nodes drawn by bridge tests with --sampler bridge "
-                          "(default 0.1)")
+                     help="share of the nodes drawn by bridge tests (default 0.3)")
     add_rl_arguments(prm)
     prm.add_argument("--json", type=Path, help="write the figures as JSON")
     add_quiet_argument(prm)
