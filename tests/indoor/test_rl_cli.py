@@ -117,6 +117,8 @@ def test_corrupt_policy_file(tmp_path, capsys):
     (["eval-prm", "--queries", "-3"], "--queries"),
     (["eval-prm", "--min-distance", "0"], "--min-distance"),
     (["eval-prm", "--map", "/nonexistent/map.txt"], "map"),
+    (["eval-prm", "--sampler", "gaussian"], "--sampler"),
+    (["eval-prm", "--bridge-share", "1.5"], "--bridge-share"),
 ])
 def test_bad_eval_input_is_one_line_exit_2(capsys, argv, message):
     code, _, err = run(capsys, "indoor", *argv)
