@@ -8,8 +8,9 @@
 
 Seeds: eval-agent's README figures come from seed 0 (:data:`indoor.agent_eval.REPORT_SEED`);
 the training script selected its checkpoints on other maps and seeds (:mod:`indoor.agent_eval`).
-eval-prm's settings (the office roadmap's size, the handover's covered turn, which agent flies
-PRM-RL) were chosen while looking at seeds :data:`indoor.seeds.PRM_SELECTION_SEEDS`; its
+eval-prm's settings (the office roadmap's size and node sampler, the handover's covered turn,
+which agent flies PRM-RL) were chosen while looking at seeds
+:data:`indoor.seeds.PRM_SELECTION_SEEDS` (the office's bridge sampler on seed 0); its
 README figures come from :data:`indoor.seeds.PRM_REPORT_SEED`, never looked at before the
 report run.
 """
@@ -50,8 +51,8 @@ SMALL_ROADMAP = (350, 3.0)
 OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 # node samplers: the small maps keep the DDPG+PRM paper's uniform nodes; on the office 30 % of
 # the nodes come from bridge tests in its 1 m doors (a midpoint in the gap and a node 1 m to
-# either side along the door's normal), chosen on selection seeds 0-1 (PRM-RL had no path for
-# many door-bound queries with uniform nodes only)
+# either side along the door's normal), chosen on selection seed 0 (PRM-RL 99 of 100 there;
+# with uniform nodes only it had no path for many door-bound queries)
 SMALL_SAMPLER = NodeSampler()
 OFFICE_SAMPLER = NodeSampler("bridge", bridge_share=0.3, sigma=0.6, flank=1.0)
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
