@@ -51,8 +51,9 @@ SMALL_ROADMAP = (350, 3.0)
 OFFICE_ROADMAP = (6000, 3.0)  # chosen on PRM-SL connectivity of selection seeds 1-2
 # node samplers: the small maps keep the DDPG+PRM paper's uniform nodes; on the office 30 % of
 # the nodes come from bridge tests in its 1 m doors (a midpoint in the gap and a node 1 m to
-# either side along the door's normal), chosen on selection seed 0 (PRM-RL 99 of 100 there;
-# with uniform nodes only it had no path for many door-bound queries)
+# either side along the door's normal), tried on selection seed 0 only (PRM-RL 99 of 100
+# there); with uniform nodes only, PRM-RL found no path through doors whose few straight
+# crossing edges the agent refuses (26 of 100 queries had none in the first report run)
 SMALL_SAMPLER = NodeSampler()
 OFFICE_SAMPLER = NodeSampler("bridge", bridge_share=0.3, sigma=0.6, flank=1.0)
 TABLE2_START, TABLE2_GOAL = (3.0, 3.0), (23.0, 23.0)
