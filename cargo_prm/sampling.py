@@ -11,14 +11,16 @@ obstacles.
 **Flank nodes**: the bridge joins the gap's two sides, so the passage runs across it. Each
 bridge midpoint ``m`` with unit bridge direction ``u`` also offers the two points
 ``m +- flank * w`` with ``w`` perpendicular to ``u`` (in 2-D the passage's normal; in more
-dimensions a random direction orthogonal to ``u``), each kept when it and the straight segment
-from ``m`` to it are free. A local planner then finds short edges that cross the gap straight
+dimensions a random direction orthogonal to ``u``). The midpoint is kept only when it lies in
+a passage (:func:`passages`): both flanks free and joined by a free straight segment through
+``m``; bridges at corners and wall ends fail that and are dropped. A kept midpoint enters the
+roadmap with both flanks, so a local planner finds short edges that cross the gap straight
 (flank -> flank through ``m``, or flank -> ``m`` -> flank), approaching it along its normal.
 
 :class:`NodeSampler` mixes the two: ``uniform`` (plain rejection sampling in the free space,
 :func:`cargo_prm.roadmap.sample_free`) or ``bridge`` (a share ``bridge_share`` of the nodes
-from bridges and their flanks, the rest uniform). Everything is vectorised in rounds; every
-draw comes from the ``rng`` given.
+from passage midpoints and their flanks, or from bare bridge midpoints when ``flank`` is 0; the
+rest uniform). Everything is vectorised in rounds; every draw comes from the ``rng`` given.
 """
 
 from __future__ import annotations
