@@ -117,3 +117,12 @@ def test_perpendicular_in_two_and_three_dimensions():
 def test_bad_sampler_settings_are_input_errors(kwargs):
     with pytest.raises(InputError):
         NodeSampler(**kwargs)
+
+
+def test_without_flanks_the_bridge_share_is_bare_midpoints():
+    checker = DoorChecker()
+    nodes, kind = NodeSampler("bridge", bridge_share=0.2, flank=0.0).sample(
+        SPACE, checker, 100, np.random.default_rng(3))
+    assert nodes.shape == (100, 2) and checker.points_free(nodes).all()
+    assert np.count_nonzero(kind == 1) == 20 and not (kind == 2).any()
+    assert (np.abs(nodes[kind == 1, 0] - 5.0) < 1.5).all()  # all at the wall (door, ends)
