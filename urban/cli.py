@@ -68,8 +68,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                            "given, otherwise built and saved there (default: none)")
     plan.add_argument("--rebuild", action="store_true",
                       help="build the --roadmap file anew and overwrite it (default: reuse it)")
-    plan.add_argument("--no-smooth", dest="smooth", action="store_false",
-                      help="keep the raw roadmap path (default: shortcut-smoothed)")
+    smooth = plan.add_mutually_exclusive_group()
+    smooth.add_argument("--no-smooth", dest="smooth", action="store_const", const=False,
+                        help="keep the raw roadmap path (default with sl)")
+    smooth.add_argument("--smooth", dest="smooth", action="store_const", const=True,
+                        help="shortcut-smooth the path (default with sl; with rl every "
+                        "shortcut is rolled out anew and replaces judged legs: off by default, "
+                        "on downtown it took 5 minutes and shortened nothing)")
     plan.add_argument("--hold", type=non_negative_float, default=0.0,
                       help="seconds to hover at the delivery point (default 0)")
     plan.add_argument("--finish", choices=("land", "rtl"), default="land",
@@ -88,6 +93,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     from urban.fly_sim import register_fly_sim
 
     register_fly_sim(sub)
+
+    register_eval_prm(sub)
 
     ev = sub.add_parser("eval-controller", help="evaluate swing-free controllers",
                         description="Fly seeded random flights of one or every evaluation "
@@ -138,6 +145,126 @@ def register(parser: argparse.ArgumentParser) -> None:
     ev.set_defaults(handler=run_eval)
 
 
+def register_eval_prm(sub) -> None:
+    """``cargo-prm urban eval-prm`` (the work is in :mod:`urban.eval_prm`)."""
+    from urban.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
+
+    ev = sub.add_parser("eval-prm", help="PRM-SL vs PRM-RL on long random queries",
+                        description="Random queries at least --min-distance apart across the "
+                        "scene, each planned with PRM-SL and with PRM-RL (one lazily "
+                        "validated roadmap shared by all queries) and flown with wind, gusts "
+                        "and noise: the swing-free agent on the PRM-SL route, the agent on "
+                        "the PRM-RL route, the naive PD on the PRM-SL route. Prints per "
+                        "method success, bound violations, collisions, time-outs, flight "
+                        "time and path length, and the roadmaps' build figures.")
+    ev.add_argument("--scene", type=Path, help="scene mesh or shipped scene name (default: the "
+                    "shipped downtown)")
+    ev.add_argument("--alt-band", type=vector(2, "MIN,MAX"), default=None,
+                    help="allowed height above ground, metres (default 10,120)")
+    ev.add_argument("--queries", type=positive_int, default=100,
+                    help="random queries (default 100)")
+    ev.add_argument("--seed", type=non_negative_int, default=PRM_REPORT_SEED,
+                    help=f"seed of queries, roadmaps, rollouts and flights (default "
+                    f"{PRM_REPORT_SEED}, the report seed; settings were chosen on "
+                    f"{PRM_SELECTION_SEEDS.start}-{PRM_SELECTION_SEEDS.stop - 1})")
+    ev.add_argument("--min-distance", type=positive_float, default=1000.0,
+                    help="least start-goal distance, metres (default 1000)")
+    ev.add_argument("--nodes", type=positive_int, default=DEFAULT_NODES,
+                    help=f"PRM-RL roadmap nodes (default {DEFAULT_NODES})")
+    ev.add_argument("--connection-distance", type=positive_float, default=None,
+                    help="PRM-RL connection distance, metres, at most the agent's validated "
+                    "60 m (default 60)")
+    ev.add_argument("--sl-nodes", type=positive_int, default=DEFAULT_NODES,
+                    help=f"PRM-SL roadmap nodes (default {DEFAULT_NODES})")
+    ev.add_argument("--sl-connection-distance", type=positive_float,
+                    default=DEFAULT_CONNECTION_DISTANCE,
+                    help=f"PRM-SL connection distance, metres (default "
+                    f"{DEFAULT_CONNECTION_DISTANCE:g})")
+    ev.add_argument("--rollouts", type=positive_int, default=20,
+                    help="PRM-RL rollouts per candidate edge (default 20)")
+    ev.add_argument("--threshold", type=positive_float, default=0.9,
+                    help="least success fraction that keeps a PRM-RL edge, in (0, 1] "
+                    "(default 0.9)")
+    ev.add_argument("--objective", choices=("cost", "reliability"), default="reliability",
+                    help="PRM-RL path: reliability, the highest product of edge success rates "
+                    "(ties to paths already judged), or cost, the fastest (default "
+                    "reliability)")
+    ev.add_argument("--policy", type=Path,
+                    help="policy stem (.pt + .json; default: the shipped TD3+BC policy)")
+    ev.add_argument("--no-shield", action="store_true",
+                    help="the policy network alone, in the rollouts and the flights (default: "
+                    "behind its swing shield)")
+    ev.add_argument("--roadmap", type=Path,
+                    help="also save the PRM-RL roadmap with its verdicts here after each "
+                    "query (.npz; default: none)")
+    ev.add_argument("--json", type=Path, help="write the figures as JSON (default: none)")
+    ev.add_argument("--missions-dir", type=Path,
+                    help="write each PRM-RL route as a mission query_NNN.plan in this folder "
+                    "(created if missing; default: none)")
+    add_quiet_argument(ev)
+    ev.set_defaults(handler=run_eval_prm)
+
+
+def run_eval_prm(args: argparse.Namespace) -> int:
+    import json
+
+    from cargo_prm.atomic import write_text_atomic
+    from cargo_prm.cli_args import progress_of
+    from cargo_prm.outputs import check_writable
+    from urban.eval_prm import METHODS, eval_prm
+    from urban.prm_rl import DEFAULT_RL_CONNECTION, MAX_EDGE
+
+    if args.json is not None:
+        if args.json.suffix.lower() != ".json":
+            raise InputError(f"report output {args.json} must end in .json")
+        check_writable(args.json, "report")
+    if args.roadmap is not None:
+        if args.roadmap.suffix.lower() != ".npz":
+            raise InputError(f"roadmap file {args.roadmap} must end in .npz")
+        check_writable(args.roadmap, "roadmap")
+    if args.missions_dir is not None:
+        if args.missions_dir.exists() and not args.missions_dir.is_dir():
+            raise InputError(f"--missions-dir {args.missions_dir} is a file; give a folder")
+        check_writable(args.missions_dir / "query_001.plan" if args.missions_dir.is_dir()
+                       else args.missions_dir, "missions folder")
+    if not 0.0 < args.threshold <= 1.0:
+        raise InputError(f"--threshold must lie in (0, 1], got {args.threshold:g}")
+    args.connection_distance = args.connection_distance or DEFAULT_RL_CONNECTION
+    if args.connection_distance > MAX_EDGE:
+        raise InputError(f"--connection-distance {args.connection_distance:g} is longer than "
+                         f"the {MAX_EDGE:g} m the swing-free agent was validated on")
+    if args.policy is not None:
+        from urban.policy import TorchPolicy
+
+        TorchPolicy.load(args.policy)  # a bad policy file is refused before any work
+    if args.missions_dir is not None:
+        args.missions_dir.mkdir(exist_ok=True)
+    report = eval_prm(args, progress=progress_of(args))
+    print(f"{'method':<16} {'success':>8} {'violations':>10} {'building':>8} {'band':>5} "
+          f"{'time-outs':>9} {'no path':>7} {'time s':>7} {'path m':>7} {'legs':>5}")
+    for method in METHODS:
+        m = report["methods"][method]
+        print(f"{method:<16} {m['success']:>8.1%} {m['bound_violations']:>10d} "
+              f"{m['collisions_building']:>8d} {m['collisions_band']:>5d} {m['timeouts']:>9d} "
+              f"{m['no_path']:>7d} {_num(m['mean_flight_time_s']):>7} "
+              f"{_num(m['mean_path_length_m']):>7} {_num(m['mean_legs']):>5}")
+    sl, rl = report["roadmaps"]["prm-sl"], report["roadmaps"]["prm-rl"]
+    print(f"roadmap PRM-SL: {sl['nodes']} nodes, {sl['edges']:,} edges, built in "
+          f"{sl['build_s']:.1f} s")
+    print(f"roadmap PRM-RL: {rl['nodes']} nodes, {rl['kept']:,} kept of {rl['judged']:,} "
+          f"judged ({rl['candidates']:,} candidates), geometric build "
+          f"{rl['geometric_build_s']:.1f} s, queries {rl['queries_s']:.0f} s (first "
+          f"{_num(rl['first_query_s'])} s)")
+    if args.json is not None:
+        write_text_atomic(args.json, json.dumps(report, indent=2, default=_json_default) + "\n")
+        print(f"wrote     {args.json}")
+    return 0
+
+
+def _num(value) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
 def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
     """``--local-planner rl|sl`` and the PRM-RL settings (urban/prm_rl.py)."""
     parser.add_argument("--local-planner", choices=("sl", "rl"), default="sl",
@@ -163,6 +290,9 @@ def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rollout-seed", type=non_negative_int,
                         help="with rl: seed of the rollouts' noise and hand-over states "
                         "(default 0)")
+    from urban.prm_rl_cli import add_rl_scale_arguments
+
+    add_rl_scale_arguments(parser)
 
 
 def rl_planner(args: argparse.Namespace, world, progress=None):
@@ -176,23 +306,31 @@ def rl_planner(args: argparse.Namespace, world, progress=None):
         if given:
             raise InputError(f"{', '.join(given)} only apply with --local-planner rl")
         return None
-    from urban.prm_rl import RLPlannerConfig, UrbanRollout, load_agent, single_thread_torch
+    from urban.prm_rl import (
+        DEFAULT_RL_CONNECTION,
+        MAX_EDGE,
+        RLPlannerConfig,
+        UrbanRollout,
+        load_agent,
+        single_thread_torch,
+    )
 
+    reach = MAX_EDGE if args.k else (args.connection_distance or DEFAULT_RL_CONNECTION)
+    if reach > MAX_EDGE:
+        raise InputError(f"--connection-distance {reach:g} is longer than the {MAX_EDGE:g} m "
+                         "the swing-free agent was validated on; give at most that with "
+                         "--local-planner rl")
     single_thread_torch()
     config = RLPlannerConfig(n_rollouts=args.rollouts or 20,
                              threshold=0.9 if args.threshold is None else args.threshold,
-                             seed=args.rollout_seed or 0)
+                             seed=args.rollout_seed or 0, max_distance=reach)
     agent = load_agent(args.policy, shield=not args.no_shield)
     return UrbanRollout(world, agent, config)
 
 
 def run_plan(args: argparse.Namespace) -> int:
     from cargo_prm.cli_args import progress_of
-    from cargo_prm.missions import write_mission
     from cargo_prm.outputs import OutputFiles
-    from cargo_prm.query import query
-    from cargo_prm.roadmap import Roadmap
-    from cargo_prm.roadmap_reuse import reuse_or_build
     from urban.collision import AltitudeBand
     from urban.world import UrbanWorld
 
@@ -221,12 +359,34 @@ def run_plan(args: argparse.Namespace) -> int:
     _check_endpoint(world, goal, "goal")
     land_z = _check_flown_ends(world, start, goal, args)
     print(f"task      start ({_enu(start)}), goal ({_enu(goal)}) ENU m", flush=True)
+    from urban.prm_rl_cli import check_rl_scale_arguments
+
+    check_rl_scale_arguments(args)
     rl = rl_planner(args, world)
-    planner = world.planner if rl is None else rl.for_query(start, goal)
+    planner, release = world.planner, (lambda: None)
     if rl is not None:
+        from cargo_prm.sharding import sharded
+
         print(f"planner   PRM-RL: {rl.n_rollouts} rollouts per edge, kept at >= "
               f"{rl.threshold:g} success, edges up to {rl.max_distance:g} m, agent {rl.agent.name}",
               flush=True)
+        # configured for this query first: a sharded planner ships a copy to its workers
+        planner, release = sharded(rl.for_query(start, goal), args.workers, args.ray_address)
+    try:
+        return _plan_with(args, world, rl, planner, start, goal, land_z, outputs, progress,
+                          t_scene)
+    finally:
+        release()
+
+
+def _plan_with(args, world, rl, planner, start, goal, land_z, outputs, progress,
+               t_scene: float) -> int:
+    """``run_plan`` once the planner is chosen: roadmap, query, mission, picture."""
+    from cargo_prm.missions import write_mission
+    from cargo_prm.query import query
+    from cargo_prm.roadmap import Roadmap
+    from cargo_prm.roadmap_reuse import reuse_or_build
+
     with outputs:
         def build() -> Roadmap:
             default = DEFAULT_CONNECTION_DISTANCE if rl is None else rl.max_distance
@@ -237,16 +397,37 @@ def run_plan(args: argparse.Namespace) -> int:
             return Roadmap.build(world.space, planner, nodes, connection_distance=distance,
                                  k=args.k, seed=seed, meta=world.meta(), progress=progress)
 
-        roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, _asked(args),
-                                                  args.rebuild, build)
+        lazy = None
+        if rl is None:
+            roadmap, origin, t_build = reuse_or_build(args.roadmap, planner, _asked(args),
+                                                      args.rebuild, build)
+        else:  # PRM-RL: verdicts per candidate edge, lazy or eager (urban.prm_rl_cli)
+            from urban.prm_rl_cli import rl_roadmap, validation_of
+
+            nodes = args.nodes or DEFAULT_NODES
+            lazy, origin, t_build = rl_roadmap(world, planner, {
+                "nodes": nodes, "connection_distance": None if args.k else
+                (args.connection_distance or rl.max_distance), "k": args.k,
+                "seed": args.seed or 0, "asked": _asked(args)},
+                validation_of(args, nodes), args.roadmap, args.rebuild, progress)
+            roadmap = lazy.validated_roadmap()
         info = roadmap.summary()
         rule = _rule(info["connection_distance"], info["k"])
         print(f"roadmap   {info['nodes']} nodes, {info['edges']} edges, {info['components']} "
               f"components, {rule} ({origin})", flush=True)
         t2 = time.perf_counter()
         try:
-            path = query(roadmap, planner, start, goal, smooth=args.smooth,
-                         objective=args.objective)
+            smooth = (rl is None) if args.smooth is None else args.smooth
+            if lazy is None:
+                path = query(roadmap, planner, start, goal, smooth=smooth,
+                             objective=args.objective)
+            else:
+                from urban.prm_rl_cli import rl_query
+
+                path = rl_query(lazy, planner, start, goal, objective=args.objective,
+                                min_reliability=args.min_reliability, smooth=smooth,
+                                roadmap_file=args.roadmap, progress=progress)
+                roadmap = lazy.validated_roadmap()
         finally:
             t_query = time.perf_counter() - t2
             print(f"timing    scene {t_scene * 1e3:.0f} ms, build {t_build * 1e3:.0f} ms, query "
