@@ -5,9 +5,10 @@
 Frame: the vehicle's, ENU metres relative to home (z up). Per AUTO waypoint leg
 ``leg_start -> target`` (the leg starts where the previous item was switched):
 
-* **the goal shown**: on a leg of at most ``exact_leg`` metres (15, the agent's training range;
-  every leg of a PRM-RL route) the waypoint itself, so that the leg is flown exactly as the
-  executive and the PRM-RL edge rollouts fly it; on a longer (PRM-SL) leg the point of the leg
+* **the goal shown**: on a leg of at most ``exact_leg`` metres (60, :data:`urban.prm_rl.MAX_EDGE`,
+  the longest edge the PRM-RL rollouts validate the agent on, so every leg of a PRM-RL route)
+  the waypoint itself, so that the leg is flown exactly as the executive and the PRM-RL edge
+  rollouts fly it; on a longer (PRM-SL) leg the point of the leg
   ``lookahead`` metres (6) beyond the vehicle's projection on it, the waypoint once it is
   nearer, so that the straight segment the roadmap checked is tracked (as ArduCopter's
   waypoint navigation tracks it) instead of cut across;
@@ -45,6 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from urban.prm_rl import MAX_EDGE
 from urban.swingfree import LIMIT_SCALE, build_observation
 
 
@@ -52,7 +54,7 @@ from urban.swingfree import LIMIT_SCALE, build_observation
 class RLGuidanceConfig:
     """Settings (metres, seconds, radians; ``action_scale`` m/s^2 per unit action)."""
 
-    exact_leg: float = 15.0  # m, legs up to this long are shown their waypoint itself
+    exact_leg: float = MAX_EDGE  # m, legs up to this long are shown their waypoint itself
     lookahead: float = 6.0  # m, how far ahead on a longer leg the goal shown lies
     control_dt: float = 0.05  # s, the agent's control period
     action_scale: float = 2.0

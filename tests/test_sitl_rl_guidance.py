@@ -88,6 +88,12 @@ def test_the_goal_shown_is_on_the_leg_at_most_the_lookahead_away():
     short = np.array([12.0, 0.0, 20.0])  # a PRM-RL leg (<= 15 m): the waypoint itself, and
     assert np.allclose(g.shown_goal(a, a, short), short)  # the band's ceiling
     assert g.ceiling_on(a, a, short, short) == 100.0
+    # by default every leg the PRM-RL rollouts validate (up to 60 m) is shown its waypoint, as
+    # the rollouts flew it; only longer (PRM-SL) legs get the look-ahead goal
+    default = RLGuidance(agent=None, config=RLGuidanceConfig(), ceiling=100.0)
+    edge = np.array([58.0, 0.0, 25.0])
+    assert np.allclose(default.shown_goal(a, a, edge), edge)
+    assert not np.allclose(default.shown_goal(a, a, b), b)
     obs = g.observation(np.r_[a, np.zeros(3), 0.0, 0.0, -1.0, np.zeros(6)], b, at_rest=False)
     assert obs.shape == (1, 18) and obs[0, 15] == 1.0  # pass-through; 80 m headroom: capped
     assert obs[0, 16] == 1.0 and obs[0, 17] == 1.0
