@@ -401,14 +401,20 @@ class RLPlannerConfig:
 
 def load_agent(stem: str | Path | None = None, shield: bool = True):
     """The swing-free agent: the policy (``stem``, default the shipped one) behind its swing
-    shield (``shield=False``: the network alone); ``name`` carries the weights' digest."""
+    shield (``shield=False``: the network alone); ``name`` carries the digest of its weights and
+    of its chained-flight wrapper's settings."""
     from urban.policy import DEFAULT_POLICY, TorchPolicy
     from urban.shield import SwingShield
 
     stem = Path(DEFAULT_POLICY if stem is None else stem)
     stem = stem.with_suffix("") if stem.suffix in (".pt", ".json") else stem
     policy = TorchPolicy.load(stem)
-    digest = hashlib.sha256(stem.with_suffix(".pt").read_bytes()).hexdigest()[:16]
+    # the weights and the chained-flight wrapper's settings: both decide what the agent flies,
+    # so a roadmap judged with other wrapper settings is not reused
+    import json
+
+    wrapper = json.dumps(policy.meta.get("chained"), sort_keys=True).encode()
+    digest = hashlib.sha256(stem.with_suffix(".pt").read_bytes() + wrapper).hexdigest()[:16]
     if not shield:
         policy.name = f"swingfree-net:{digest}"
         return policy

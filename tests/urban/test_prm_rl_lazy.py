@@ -114,3 +114,20 @@ def test_leg_time_outs_grow_with_the_leg():
 def test_no_edge_past_the_validated_range():
     with pytest.raises(Exception, match="at most 60"):
         RLPlannerConfig(max_distance=MAX_EDGE + 1)
+
+
+def test_the_agents_name_covers_its_wrapper_settings(tmp_path):
+    import json
+    import shutil
+
+    from urban.policy import DEFAULT_POLICY
+
+    for name in ("a", "b"):
+        shutil.copy(DEFAULT_POLICY.with_suffix(".pt"), tmp_path / f"{name}.pt")
+    meta = json.loads(DEFAULT_POLICY.with_suffix(".json").read_text())
+    (tmp_path / "a.json").write_text(json.dumps(meta))
+    meta["chained"] = {**meta.get("chained", {}), "carrot": 12.0}
+    (tmp_path / "b.json").write_text(json.dumps(meta))
+    one, other = (load_agent(tmp_path / n, shield=False) for n in ("a", "b"))
+    assert one.name != other.name  # a roadmap judged with other settings is not reused
+    assert load_agent(tmp_path / "a", shield=False).name == one.name
