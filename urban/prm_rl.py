@@ -191,6 +191,22 @@ def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParam
     return out[:n]
 
 
+def _select_wrapper(agent, keep: np.ndarray) -> None:
+    """Keep the per-flight state of ``agent``'s chained-flight wrapper (``urban.chained``; the
+    agent itself or behind a shield) for robots ``keep`` only, so that robots leaving the batch
+    do not reset the others' (the wrapper re-sizes, forgetting everything, when the batch's
+    size changes: a flight's commands would then depend on its batch)."""
+    wrapper = getattr(agent, "wrapper", None)
+    if wrapper is None:
+        wrapper = getattr(getattr(agent, "policy", None), "wrapper", None)
+    if wrapper is None:
+        return
+    for name in ("_bias", "_last", "_hop"):
+        value = getattr(wrapper, name, None)
+        if value is not None and len(value) > int(np.max(keep, initial=-1)):
+            setattr(wrapper, name, value[keep])
+
+
 def _rows_in(points: np.ndarray, targets: np.ndarray | None) -> np.ndarray:
     """(B,) bool: rows of ``points`` (B, 3) equal (to 1 um) to a row of ``targets``."""
     if targets is None or len(targets) == 0 or len(points) == 0:
@@ -210,6 +226,7 @@ class SlungLoadBatch:
         pool: (P, 15) hand-over states for moving starts (None: every start at rest).
         origins: (k, 3) points where flights start at rest (the mission's start).
         deliveries: (k, 3) points where arrivals are at rest (the delivery point).
+        agent: the policy whose chained-flight wrapper state follows :meth:`select`.
     """
 
     keyed_noise = True
@@ -218,7 +235,8 @@ class SlungLoadBatch:
                  params: QuadLoadParams | None = None,
                  conditions: RolloutConditions | None = None, pool: np.ndarray | None = None,
                  origins: np.ndarray | None = None,
-                 deliveries: np.ndarray | None = None) -> None:
+                 deliveries: np.ndarray | None = None, agent=None) -> None:
+        self.agent = agent  # whose chained-flight state follows select (None: none)
         self.params = params or QuadLoadParams()
         self.conditions = conditions or RolloutConditions()
         self.task = self.conditions.task()
@@ -330,6 +348,7 @@ class SlungLoadBatch:
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
+        _select_wrapper(self.agent, keep)
 
     def set_goals(self, index: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Robots ``index`` fly on to ``goals`` (n, 3) from where they are (the executive's
@@ -460,7 +479,7 @@ class UrbanRollout(PolicyRollout):
         if hasattr(self.policy, "reset"):  # a new set of flights: the agent's per-flight state
             self.policy.reset()  # (its chained-flight wrapper's integral) starts afresh
         return SlungLoadBatch(batch, self.check, self.params, self.conditions, self.pool,
-                              self.origins, self.deliveries)
+                              self.origins, self.deliveries, agent=self.policy)
 
     def for_query(self, start: np.ndarray, goal: np.ndarray) -> UrbanRollout:
         """This planner with flights from ``start`` at rest and arrivals at ``goal`` at rest."""
