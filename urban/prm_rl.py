@@ -401,14 +401,18 @@ class RLPlannerConfig:
 
 def load_agent(stem: str | Path | None = None, shield: bool = True):
     """The swing-free agent: the policy (``stem``, default the shipped one) behind its swing
-    shield (``shield=False``: the network alone); ``name`` carries the weights' digest."""
+    shield (``shield=False``: the network alone); ``name`` carries the digest of its weights and
+    its JSON (which holds the wrapper's settings), so a roadmap validated by another agent or
+    wrapper is not reused."""
     from urban.policy import DEFAULT_POLICY, TorchPolicy
     from urban.shield import SwingShield
 
     stem = Path(DEFAULT_POLICY if stem is None else stem)
     stem = stem.with_suffix("") if stem.suffix in (".pt", ".json") else stem
     policy = TorchPolicy.load(stem)
-    digest = hashlib.sha256(stem.with_suffix(".pt").read_bytes()).hexdigest()[:16]
+    # the weights and the JSON (the wrapper's settings are in it: they change how it flies)
+    digest = hashlib.sha256(stem.with_suffix(".pt").read_bytes()
+                            + stem.with_suffix(".json").read_bytes()).hexdigest()[:16]
     if not shield:
         policy.name = f"swingfree-net:{digest}"
         return policy

@@ -1,6 +1,8 @@
 """Urban PRM-RL: the slung-load BatchSimulator, keyed noise, swept whole-vehicle checks, the
 executive's pass-through and at-rest arrivals."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -259,3 +261,23 @@ def test_substeps_record_every_physics_step(net):
     a = np.clip(actions, -1, 1) * sim.task.action_scale
     again, _ = physics_step(before, a, sim.flown_params(), sim.task.physics_dt)
     assert np.allclose(sim.substeps[1], again)
+
+
+def test_agent_name_changes_with_the_wrapper_settings(tmp_path):
+    """The agent's name (in every PRM-RL fingerprint) covers its JSON, where the wrapper's
+    settings live: a roadmap validated with other settings must not be reused."""
+    import json
+    import shutil
+
+    from urban.policy import DEFAULT_POLICY
+
+    stem = Path(DEFAULT_POLICY).with_suffix("")
+    copy = tmp_path / "agent"
+    for suffix in (".pt", ".json"):
+        shutil.copy(stem.with_suffix(suffix), copy.with_suffix(suffix))
+    same = load_agent(copy, shield=False).name
+    assert same == load_agent(stem, shield=False).name
+    meta = json.loads(copy.with_suffix(".json").read_text())
+    meta["chained"]["pass_short"] = 0.0
+    copy.with_suffix(".json").write_text(json.dumps(meta))
+    assert load_agent(copy, shield=False).name != same
