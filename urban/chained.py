@@ -96,6 +96,15 @@ class ChainedFlight:
             self._bias[index] = 0.0
             self._last[index] = np.nan
 
+    def select(self, keep: np.ndarray) -> None:
+        """Keep the state of robots ``keep`` (indices or a bool mask into the batch) only, in
+        that order, when the others leave the batch; before the first observation there is
+        nothing to keep."""
+        if len(self._bias) == 0:
+            return
+        keep = np.asarray(keep)
+        self._bias, self._last, self._hop = self._bias[keep], self._last[keep], self._hop[keep]
+
     def observe(self, obs: np.ndarray) -> np.ndarray:
         """(B, k) observations -> what the network is shown (a copy, same layout), advancing
         the integral by one control period."""

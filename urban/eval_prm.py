@@ -114,7 +114,7 @@ def fly_routes(world, controller, routes: list[np.ndarray | None], seed: int, co
     if not have:
         return {"outcome": outcome, "time_s": flight_time, "max_swing_deg": swing}
     paths = [routes[i] for i in have]
-    sim = flight_simulator(world, len(paths), conditions)
+    sim = flight_simulator(world, len(paths), conditions, agent=controller)
     limit = float(sum(conditions.leg_limit(np.linalg.norm(np.diff(p, axis=0), axis=1)).sum()
                       for p in paths))
     exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,

@@ -274,7 +274,7 @@ def run_fly_sim(args: argparse.Namespace) -> int:
         print(f"note      {long.size} leg(s) longer than the agent's validated {MAX_EDGE:g} m "
               f"(longest {legs.max():.1f} m, leg {int(np.argmax(legs)) + 1}): a PRM-SL "
               "route; PRM-RL routes (--local-planner rl) keep every leg within it", flush=True)
-    sim = flight_simulator(world, args.runs, conditions)
+    sim = flight_simulator(world, args.runs, conditions, agent=agent)
     exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,
                     time_limit=args.time_limit, arrive_on_success=True)
     progress = progress_of(args)

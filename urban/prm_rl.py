@@ -199,12 +199,8 @@ def _select_wrapper(agent, keep: np.ndarray) -> None:
     wrapper = getattr(agent, "wrapper", None)
     if wrapper is None:
         wrapper = getattr(getattr(agent, "policy", None), "wrapper", None)
-    if wrapper is None:
-        return
-    for name in ("_bias", "_last", "_hop"):
-        value = getattr(wrapper, name, None)
-        if value is not None and len(value) > int(np.max(keep, initial=-1)):
-            setattr(wrapper, name, value[keep])
+    if wrapper is not None:
+        wrapper.select(keep)
 
 
 def _rows_in(points: np.ndarray, targets: np.ndarray | None) -> np.ndarray:
@@ -487,10 +483,13 @@ class UrbanRollout(PolicyRollout):
 
 
 def flight_simulator(world, batch: int, conditions: RolloutConditions | None = None,
-                     params: QuadLoadParams | None = None) -> SlungLoadBatch:
+                     params: QuadLoadParams | None = None, agent=None) -> SlungLoadBatch:
     """A simulator for the executive: starts at rest (no hand-over pool), deliveries at rest
-    (``finals`` given to ``reset``), every flown state checked in ``world``'s scene."""
-    return SlungLoadBatch(batch, SweptVehicleCheck(world.checker), params, conditions)
+    (``finals`` given to ``reset``), every flown state checked in ``world``'s scene; ``agent``
+    (the policy flying it): its chained-flight wrapper's per-flight state follows the batch
+    when finished flights leave it."""
+    return SlungLoadBatch(batch, SweptVehicleCheck(world.checker), params, conditions,
+                          agent=agent)
 
 
 def seed_keys(seed: int, n: int) -> np.ndarray:

@@ -98,3 +98,19 @@ def test_pass_through_goal_is_shown_nearer_but_never_closer_than_its_share():
     assert np.allclose(rest[0, 0:3] * POS_SCALE, [6.0, 8.0, 0.0], atol=1e-5)
     long = ChainedFlight(wrap.config).observe(_obs([40.0, 0.0, 0.0], passing=1.0))
     assert long[0, 0] * POS_SCALE == pytest.approx(15.0, abs=1e-4)  # the carrot still clamps
+
+
+def test_select_keeps_the_state_of_the_flights_that_stay():
+    """Flights leaving the batch do not touch the others' integral (before ``select`` the
+    wrapper re-sized on the smaller batch and forgot everyone's)."""
+    config = ChainedConfig(carrot=None, integral_gain=0.5, integral_max=1.0)
+    rows = [_obs([0.6, 0.0, 0.0]), _obs([3.0, 0.0, 0.0]), _obs([0.0, -0.4, 0.2])]
+    batch, alone = ChainedFlight(config), ChainedFlight(config)
+    for _ in range(20):
+        batch.observe(np.concatenate(rows))
+        alone.observe(np.concatenate([rows[0], rows[2]]))
+    batch.select(np.array([True, False, True]))
+    after = batch.observe(np.concatenate([rows[0], rows[2]]))
+    assert np.array_equal(after, alone.observe(np.concatenate([rows[0], rows[2]])))
+    assert after[0, 0] * POS_SCALE > 0.6 + 0.25  # the integral built up (0.3 m) is still there
+    ChainedFlight(config).select(np.array([0]))  # nothing observed yet: nothing to keep

@@ -239,6 +239,27 @@ def test_executive_passes_through_and_arrives_at_rest(world, net):
     assert plain.time[0] < res.time[1]
 
 
+def test_executive_flight_does_not_depend_on_flights_that_end_before_it(world, net):
+    """A flight's commands (the chained-flight wrapper's integral near its goal) are the same
+    flown alone and beside a shorter flight that leaves the batch first."""
+    long = np.array([[60.0, 60.0, 40.0], [66.0, 64.0, 41.0], [72.0, 60.0, 40.0]])
+    short = np.array([[60.0, 60.0, 40.0], [62.0, 60.0, 40.0]])
+    keys = seed_keys(3, 2)
+
+    def fly(paths, k):
+        exe = Executive(switch_radius=1.0, goal_radius=0.5, time_limit=120.0,
+                        arrive_on_success=True)
+        net.reset()
+        return exe.run(flight_simulator(world, len(paths), agent=net), net, paths, None,
+                       record=True, keys=k, finals=np.stack([p[-1] for p in paths]))
+
+    both, alone = fly([short, long], keys), fly([long], keys[1:])
+    assert np.all(both.outcome == REACHED) and alone.outcome[0] == REACHED
+    assert both.time[0] < both.time[1]  # the short flight left the batch first
+    assert both.time[1] == alone.time[0]
+    assert np.allclose(both.traces[1], alone.traces[0], atol=1e-6)  # batched matmul rounding
+
+
 def test_executive_reports_a_collision(world, net):
     path = np.array([[30.0, 10.0, 25.0], [12.0, 10.0, 25.0]])  # into the 30 m block
     res = Executive(switch_radius=1.0, goal_radius=0.5, arrive_on_success=True).run(
