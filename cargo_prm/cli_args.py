@@ -67,6 +67,33 @@ def vector(dim: int, what: str = "X,Y"):
     return parse
 
 
+def unit_fraction(text: str) -> float:
+    """A number in (0, 1] (a probability or a share), else argparse's one-line error."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not (0.0 < value <= 1.0):
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
+def add_reliability_and_ray_arguments(parser: argparse.ArgumentParser, prefix: str) -> None:
+    """PRM-RL's ``--min-reliability P`` and its edge validation's ``--workers N`` /
+    ``--ray-address ADDR`` (one or the other); ``prefix`` starts each help text (e.g.
+    "with rl:")."""
+    parser.add_argument("--min-reliability", type=unit_fraction, metavar="P",
+                        help=f"{prefix} the fastest path whose success probability (product of "
+                        "the edges' success rates) is at least P (default: no floor)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, metavar="N",
+                       help=f"{prefix} roll out edges on a local Ray with N workers (default: "
+                       "this process alone)")
+    where.add_argument("--ray-address", metavar="ADDR",
+                       help=f"{prefix} roll out edges on the running Ray cluster at ADDR "
+                       "(HOST:PORT, ray://HOST:PORT or auto; default: none)")
+
+
 def add_quiet_argument(parser: argparse.ArgumentParser) -> None:
     """``--quiet``: no progress bar or progress lines (results are still printed)."""
     parser.add_argument("--quiet", action="store_true",

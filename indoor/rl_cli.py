@@ -10,23 +10,15 @@ from pathlib import Path
 
 from cargo_prm.cli_args import (
     add_quiet_argument,
+    add_reliability_and_ray_arguments,
     non_negative_int,
     positive_float,
     positive_int,
+    unit_fraction,
 )
 from cargo_prm.errors import InputError
 from cargo_prm.sampling import SAMPLERS
 from indoor.seeds import PRM_REPORT_SEED, PRM_SELECTION_SEEDS
-
-
-def unit_fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
-    if not (0.0 < value <= 1.0):
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
-    return value
 
 
 def confidence_level(text: str) -> float:
@@ -209,16 +201,7 @@ def add_scale_arguments(parser: argparse.ArgumentParser) -> None:
                            "verdicts are cached in the --roadmap file (default: --eager)")
     mode.add_argument("--eager", action="store_true",
                       help="rl: validate every candidate edge (default: on)")
-    parser.add_argument("--min-reliability", type=unit_fraction, metavar="P",
-                        help="rl: the fastest path whose success probability (product of the "
-                             "edges' success rates) is at least P (default: no floor)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, metavar="N",
-                       help="rl: validate edges on a local Ray with N workers (default: this "
-                            "process alone)")
-    where.add_argument("--ray-address", metavar="ADDR",
-                       help="rl: validate edges on the running Ray cluster at ADDR (HOST:PORT, "
-                            "ray://HOST:PORT or auto; default: none)")
+    add_reliability_and_ray_arguments(parser, "rl:")
 
 
 def check_scale_arguments(args: argparse.Namespace) -> None:

@@ -18,22 +18,12 @@ from __future__ import annotations
 import argparse
 import time
 
-from cargo_prm.cli_args import positive_int
+from cargo_prm.cli_args import add_reliability_and_ray_arguments
 from cargo_prm.errors import InputError
 
 LAZY_FROM_NODES = 1000
 PATHS_PER_ROUND = 1  # a lazy round rolls out the best path's unjudged edges only (README:
 # on downtown the speculative alternatives of cargo_prm.lazy's default 3 cost more than they save)
-
-
-def unit_fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
-    if not (0.0 < value <= 1.0):
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
-    return value
 
 
 def add_rl_scale_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,16 +34,7 @@ def add_rl_scale_arguments(parser: argparse.ArgumentParser) -> None:
                         "ones (verdicts kept in --roadmap); eager, roll out every candidate "
                         f"edge first (default: lazy from {LAZY_FROM_NODES} nodes on, else "
                         "eager)")
-    parser.add_argument("--min-reliability", type=unit_fraction, metavar="P",
-                        help="with rl: the fastest path whose success probability (product of "
-                        "the edges' success rates) is at least P (default: no floor)")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, metavar="N",
-                       help="with rl: roll out edges on a local Ray with N workers (default: "
-                       "this process alone)")
-    where.add_argument("--ray-address", metavar="ADDR",
-                       help="with rl: roll out edges on the running Ray cluster at ADDR "
-                       "(HOST:PORT, ray://HOST:PORT or auto; default: none)")
+    add_reliability_and_ray_arguments(parser, "with rl:")
 
 
 def check_rl_scale_arguments(args: argparse.Namespace) -> None:
