@@ -122,6 +122,17 @@ def warn(message: str) -> None:
 
 
 def run_plan(args: argparse.Namespace) -> int:
+    """``indoor plan``; the Ray workers of ``--workers`` / ``--ray-address`` are released
+    when it ends (a second plan in the same process, e.g. a test, can start its own)."""
+    releases: list = []
+    try:
+        return _run_plan(args, releases)
+    finally:
+        for release in releases:
+            release()
+
+
+def _run_plan(args: argparse.Namespace, releases: list) -> int:
     import numpy as np
 
     from cargo_prm.cli_args import progress_of
@@ -166,7 +177,8 @@ def run_plan(args: argparse.Namespace) -> int:
     if policy is not None:  # --workers / --ray-address: edges validated on Ray workers
         from cargo_prm.sharding import sharded
 
-        planner, _ = sharded(planner, args.workers, args.ray_address)  # Ray stops at exit
+        planner, release = sharded(planner, args.workers, args.ray_address)
+        releases.append(release)
     with outputs:
         def build() -> Roadmap:
             distance, k = connection_of(args)
