@@ -194,6 +194,10 @@ def register_eval_prm(sub) -> None:
     ev.add_argument("--no-shield", action="store_true",
                     help="the policy network alone, in the rollouts and the flights (default: "
                     "behind its swing shield)")
+    ev.add_argument("--no-margins", action="store_true",
+                    help="PRM-RL rollouts succeed by the executive's rules alone (default: "
+                    "they must also keep the validation margins, urban.prm_rl."
+                    "ValidationMargins)")
     ev.add_argument("--roadmap", type=Path,
                     help="also save the PRM-RL roadmap with its verdicts here after each "
                     "query (.npz; default: none)")
@@ -290,6 +294,10 @@ def add_local_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rollout-seed", type=non_negative_int,
                         help="with rl: seed of the rollouts' noise and hand-over states "
                         "(default 0)")
+    parser.add_argument("--no-margins", action="store_true",
+                        help="with rl: a rollout succeeds by the executive's rules alone "
+                        "(default: it must also keep the validation margins, clearance from "
+                        "the buildings and time to spare, urban.prm_rl.ValidationMargins)")
     from urban.prm_rl_cli import add_rl_scale_arguments
 
     add_rl_scale_arguments(parser)
@@ -300,7 +308,7 @@ def rl_planner(args: argparse.Namespace, world, progress=None):
     bad settings are refused before any work."""
     rl_only = {"--policy": args.policy, "--rollouts": args.rollouts,
                "--threshold": args.threshold, "--rollout-seed": args.rollout_seed,
-               "--no-shield": args.no_shield or None}
+               "--no-shield": args.no_shield or None, "--no-margins": args.no_margins or None}
     if args.local_planner != "rl":
         given = [k for k, v in rl_only.items() if v is not None]
         if given:
@@ -309,8 +317,10 @@ def rl_planner(args: argparse.Namespace, world, progress=None):
     from urban.prm_rl import (
         DEFAULT_RL_CONNECTION,
         MAX_EDGE,
+        NO_MARGINS,
         RLPlannerConfig,
         UrbanRollout,
+        ValidationMargins,
         load_agent,
         single_thread_torch,
     )
@@ -323,7 +333,8 @@ def rl_planner(args: argparse.Namespace, world, progress=None):
     single_thread_torch()
     config = RLPlannerConfig(n_rollouts=args.rollouts or 20,
                              threshold=0.9 if args.threshold is None else args.threshold,
-                             seed=args.rollout_seed or 0, max_distance=reach)
+                             seed=args.rollout_seed or 0, max_distance=reach,
+                             margins=NO_MARGINS if args.no_margins else ValidationMargins())
     agent = load_agent(args.policy, shield=not args.no_shield)
     return UrbanRollout(world, agent, config)
 

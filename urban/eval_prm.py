@@ -177,9 +177,11 @@ def eval_prm(args, progress=None) -> dict:
     from urban.collision import AltitudeBand
     from urban.controllers import PDController
     from urban.prm_rl import (
+        NO_MARGINS,
         RLPlannerConfig,
         RolloutConditions,
         UrbanRollout,
+        ValidationMargins,
         load_agent,
         single_thread_torch,
     )
@@ -220,9 +222,11 @@ def eval_prm(args, progress=None) -> dict:
     # PRM-RL: one lazy roadmap for every query
     agent = load_agent(args.policy, shield=not args.no_shield)
     conditions = RolloutConditions()
+    margins = NO_MARGINS if args.no_margins else ValidationMargins()
     rl = UrbanRollout(world, agent, RLPlannerConfig(n_rollouts=args.rollouts,
                                                     threshold=args.threshold, seed=seed,
-                                                    max_distance=args.connection_distance),
+                                                    max_distance=args.connection_distance,
+                                                    margins=margins),
                       conditions)
     t0 = time.perf_counter()
     lazy = LazyRoadmap.build(world.space, rl, args.nodes, estimate=edge_estimate(),
@@ -285,6 +289,8 @@ def eval_prm(args, progress=None) -> dict:
                    "geometric_build_s": rl_build, "queries_s": rl_seconds,
                    "first_query_s": per_query[0]["seconds"] if per_query else None,
                    "rollouts": args.rollouts, "threshold": args.threshold,
+                   "margins": {"clearance_m": margins.clearance,
+                               "time_fraction": margins.time_fraction},
                    "agent": agent.name, "validation": "lazy"}}
     report["prm_rl_queries"] = per_query
     return report

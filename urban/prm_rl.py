@@ -31,6 +31,15 @@ validation) and :class:`cargo_prm.executive.Executive` (path following) both dri
 * Arrivals: pass-through (within ``pass_radius`` 1 m, speed at most 3 m/s, swing under the
   bound) except where the goal is a delivery point (``deliveries``, or the ``finals`` given to
   ``reset``): there at rest (0.5 m, 0.3 m/s, 3 degrees, held 1 s).
+* Margins (validation only, :class:`ValidationMargins`): a rollout counts as a success only
+  if, besides the executive's rules, its swept vehicle kept ``clearance`` metres (0.5) from
+  every building surface along the leg and it arrived within ``time_fraction`` (0.75) of the
+  leg's time-out. Why: an edge is judged on 20 rollouts, and 20 of 20 admits edges that fail
+  2% of the time (issue 11's report failures: a first leg whose climbing arc from rest came
+  down onto a building 2.0% of the time, one whose climb into the ceiling crawled past its
+  time-out 1.4% of the time, both 20 of 20 in validation). A margin turns those tails into
+  misses the 20 rollouts do see. The executive's flights (:func:`flight_simulator`) keep the
+  vehicle's own volume and the full time-out.
 * Scene: every control step's swept vehicle (quadrotor, cable and load at their simulated,
   swung positions) is checked against the buildings and the altitude band by
   :class:`urban.rollout_checks.SweptVehicleCheck`; a contact or a band crossing is a violation
@@ -64,7 +73,15 @@ ESTIMATE_SPEED = 5.0  # m/s, an edge speed the agent was never seen to reach (th
 # tools/urban_edge_speed.py)
 ESTIMATE_RADIUS = 2.0  # m, a leg's length it need not fly: a moving start up to 1 m from its
 # node (inside the previous waypoint's radius) plus the 1 m pass-through radius
-VERSION = 3  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
+CLEARANCE_MARGIN = 0.5  # m a validation rollout keeps from the buildings, beyond the vehicle's
+# own 0.5 m safety margin; TIME_FRACTION: of its leg's time-out it must arrive within. Both
+# chosen on selection seed 10,260 (README "Why PRM-RL routes failed"): on 60 edges from rest
+# and 60 in motion passing within 3 m of a building, 0.5 m cut the expected failures of the
+# accepted edges from 0.16 to 0.01 and from 0.39 to 0.15 for 3 and 5 more edges refused; on 80
+# first legs and 150 route edges, 0.75 cut the time-outs from 0.22 to 0 and from 0.57 to 0.13
+# for 2 and 3 more refused
+TIME_FRACTION = 0.75
+VERSION = 4  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
 # rules is rebuilt, not reused)
 
 
@@ -153,6 +170,32 @@ class RolloutConditions:
                        cruise_speed=CRUISE_SPEED)
 
 
+@dataclass(frozen=True)
+class ValidationMargins:
+    """What an edge's rollout must keep, beyond the executive's own rules, to count as a
+    success (module docstring, "Margins"); SI units.
+
+    Attributes:
+        clearance: metres the swept vehicle (already grown by its safety margin) keeps from
+            every building surface along the whole leg, its ends included (0: none; a node
+            closer than that to a wall then has no edge: on the selection edges most failures
+            near buildings came within 3 m of a leg's end).
+        time_fraction: a rollout must arrive within this fraction of the leg's time-out.
+    """
+
+    clearance: float = CLEARANCE_MARGIN
+    time_fraction: float = TIME_FRACTION
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.clearance) and self.clearance >= 0):
+            raise InputError(f"the clearance margin must be 0 m or more, got {self.clearance}")
+        if not 0.0 < self.time_fraction <= 1.0:
+            raise InputError(f"the time fraction must lie in (0, 1], got {self.time_fraction}")
+
+
+NO_MARGINS = ValidationMargins(clearance=0.0, time_fraction=1.0)
+
+
 def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParams,
                     seed: int, hop: tuple[float, float] = POOL_HOP) -> np.ndarray:
     """(pool_size, 15) states as ``policy`` hands them over at a pass-through waypoint (module
@@ -223,6 +266,9 @@ class SlungLoadBatch:
         origins: (k, 3) points where flights start at rest (the mission's start).
         deliveries: (k, 3) points where arrivals are at rest (the delivery point).
         agent: the policy whose chained-flight wrapper state follows :meth:`select`.
+        margins: the validation margins (:class:`ValidationMargins`) a rollout must keep to
+            count as a success; None (the executive's flights): the vehicle's own volume and
+            the leg's time-out only.
     """
 
     keyed_noise = True
@@ -231,7 +277,9 @@ class SlungLoadBatch:
                  params: QuadLoadParams | None = None,
                  conditions: RolloutConditions | None = None, pool: np.ndarray | None = None,
                  origins: np.ndarray | None = None,
-                 deliveries: np.ndarray | None = None, agent=None) -> None:
+                 deliveries: np.ndarray | None = None, agent=None,
+                 margins: ValidationMargins | None = None) -> None:
+        self.margins = margins
         self.agent = agent  # whose chained-flight state follows select (None: none)
         self.params = params or QuadLoadParams()
         self.conditions = conditions or RolloutConditions()
@@ -249,6 +297,7 @@ class SlungLoadBatch:
         self.collided = np.zeros(batch, dtype=bool)
         self.out_of_band = np.zeros(batch, dtype=bool)
         self.started_free = np.ones(batch, dtype=bool)
+        self.near = np.zeros(batch, dtype=bool)  # inside the clearance margin (validation)
 
     @property
     def batch(self) -> int:
@@ -284,8 +333,9 @@ class SlungLoadBatch:
         tasks = Tasks(goals - starts, states, pass_through, *self._band(starts),
                       np.full(b, np.nan), np.full(b, np.nan))
         obs = self.sim.reset(starts, goals, rng, tasks=tasks)
-        self.limit = self.conditions.leg_limit(np.linalg.norm(goals - starts, axis=1))
+        self.limit = self._leg_limit(np.linalg.norm(goals - starts, axis=1))
         self.clock = np.zeros(b)
+        self.near = np.zeros(b, dtype=bool)
         self.collided = np.zeros(b, dtype=bool)
         self.out_of_band = np.zeros(b, dtype=bool)
         self.started_free = np.ones(b, dtype=bool)
@@ -298,15 +348,31 @@ class SlungLoadBatch:
         truncated = (self.sim.t >= self.limit - 1e-9) & ~violation & ~success
         self.clock += self.task.control_dt
         if self.check is not None:
-            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable)
+            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable) \
+                if self.margins is None or self.margins.clearance <= 0 else self._step_clear()
             self.collided = ~free | ~self.started_free
             self.out_of_band = ~in_band
             self.started_free = np.ones(self.batch, dtype=bool)  # reported once
-            bad = self.collided | self.out_of_band
+            bad = self.collided | self.out_of_band | self.near
             violation = violation | bad
             success = success & ~bad
             truncated = truncated & ~bad
         return obs, success | violation | truncated, success, violation
+
+    def _step_clear(self) -> tuple[np.ndarray, np.ndarray]:
+        """This step's ``(free, in_band)``; sets :attr:`near` where the swept vehicle came
+        within the clearance margin of a surface without touching it."""
+        sub = self.sim.substeps
+        free, clear = self.check.step_clear(sub, self.sim.cable,
+                                            np.full(self.batch, self.margins.clearance))
+        self.near = free & ~clear
+        return free, self.check.band_ok(sub, self.sim.cable)
+
+    def _leg_limit(self, length: np.ndarray) -> np.ndarray:
+        """(n,) leg time-outs (s) of legs ``length`` (m) long: the conditions' limit, times the
+        margins' ``time_fraction`` in validation."""
+        f = 1.0 if self.margins is None else self.margins.time_fraction
+        return f * self.conditions.leg_limit(length)
 
     def positions(self) -> np.ndarray:
         """(B, 3) quadrotor positions, scene ENU m."""
@@ -340,7 +406,7 @@ class SlungLoadBatch:
         sim.batch = len(keep)
         if isinstance(sim.rng, KeyedGenerator):
             sim.rng.select(keep)
-        for name in ("clock", "collided", "out_of_band", "started_free", "limit"):
+        for name in ("clock", "collided", "out_of_band", "started_free", "limit", "near"):
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
@@ -357,8 +423,7 @@ class SlungLoadBatch:
         finals = None if self.finals is None else self.finals[idx]
         sim.pass_through[idx] = ~self._delivery(goals, finals)
         sim.t[idx] = 0.0
-        self.limit[idx] = self.conditions.leg_limit(
-            np.linalg.norm(goals - sim.state[idx, 0:3], axis=1))
+        self.limit[idx] = self._leg_limit(np.linalg.norm(goals - sim.state[idx, 0:3], axis=1))
         sim.prev_dist[idx] = np.linalg.norm(goals - sim.state[idx, 0:3], axis=1)
         sim.since[idx] = np.nan
         sim.entry_swing[idx] = np.nan
@@ -398,6 +463,8 @@ class RLPlannerConfig:
             range it was validated on; the hand-over pool flies hops up to it).
         seed: seed of the rollouts' noise and of the hand-over pool.
         max_batch: robots simulated at once.
+        margins: what a rollout must keep to count as a success (:class:`ValidationMargins`;
+            :data:`NO_MARGINS`: the executive's rules alone).
     """
 
     n_rollouts: int = 20
@@ -406,6 +473,7 @@ class RLPlannerConfig:
     max_distance: float = DEFAULT_RL_CONNECTION
     seed: int = 0
     max_batch: int = 8192
+    margins: ValidationMargins = ValidationMargins()
 
     def __post_init__(self) -> None:
         check_rule(self.n_rollouts, self.threshold, self.confidence)
@@ -450,13 +518,15 @@ class UrbanRollout(PolicyRollout):
         self.params = params or QuadLoadParams()
         self.check = SweptVehicleCheck(world.checker)
         self.agent = agent
+        self.margins = c.margins
         self.origins: np.ndarray | None = None
         self.deliveries: np.ndarray | None = None
         self._pool: np.ndarray | None = None
         super().__init__(world.space, world.checker, self._make_sim, agent,
                          n_rollouts=c.n_rollouts, threshold=c.threshold,
                          max_distance=c.max_distance, seed=c.seed, max_batch=c.max_batch,
-                         name=f"urban-rollout-v{VERSION}|{agent.name}|{self.conditions}",
+                         name=f"urban-rollout-v{VERSION}|{agent.name}|{self.conditions}"
+                         f"|{self.margins}",
                          confidence=c.confidence,
                          check_states=False, progress=progress)
 
@@ -473,7 +543,8 @@ class UrbanRollout(PolicyRollout):
         if hasattr(self.policy, "reset"):  # a new set of flights: the agent's per-flight state
             self.policy.reset()  # (its chained-flight wrapper's integral) starts afresh
         return SlungLoadBatch(batch, self.check, self.params, self.conditions, self.pool,
-                              self.origins, self.deliveries, agent=self.policy)
+                              self.origins, self.deliveries, agent=self.policy,
+                              margins=self.margins)
 
     def for_query(self, start: np.ndarray, goal: np.ndarray) -> UrbanRollout:
         """This planner with flights from ``start`` at rest and arrivals at ``goal`` at rest."""

@@ -137,20 +137,40 @@ class SweptVehicleCheck:
         in_band = self.band_ok(states, cable)
         return ~self.hits(states, cable), in_band
 
-    def hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
-        """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring)."""
+    def step_clear(self, states: np.ndarray, cable: np.ndarray, margin: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(S, B, 15) samples of one control step, (B,) cable lengths and (B,) clearance
+        margins (m, 0 for none) -> ``(free, clear)``, bool (B,) each: the swept vehicle touches
+        no building surface; it also keeps ``margin`` metres from every surface (each track's
+        ball grown by the margin; ``clear`` implies ``free``). One check with the grown balls;
+        only the robots it flags are checked again with the vehicle's own."""
+        margin = np.broadcast_to(np.asarray(margin, dtype=float), (states.shape[1],))
+        clear = ~self.hits(states, cable, margin)
+        free = clear.copy()
+        again = np.flatnonzero(~clear & (margin > 0))
+        if again.size:
+            free[again] = ~self.hits(states[:, again], np.asarray(cable, dtype=float)[again])
+        return free, clear
+
+    def hits(self, states: np.ndarray, cable: np.ndarray,
+             extra: np.ndarray | None = None) -> np.ndarray:
+        """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring);
+        ``extra`` (B,) metres grows every ball of a robot (a clearance margin)."""
         t0 = time.perf_counter()
         try:
-            return self._hits(states, cable)
+            return self._hits(states, cable, extra)
         finally:
             self.counts.seconds += time.perf_counter() - t0
 
-    def _hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
+    def _hits(self, states: np.ndarray, cable: np.ndarray,
+              extra: np.ndarray | None = None) -> np.ndarray:
         S, B = states.shape[:2]
         self.counts.states += B
         if B == 0:
             return np.zeros(0, dtype=bool)
         pts, radii = self._tracks(states, np.asarray(cable, dtype=float))  # (S, B, K, 3)
+        if extra is not None:
+            radii = radii[None, :] + np.asarray(extra, dtype=float).reshape(B, 1)  # (B, K)
         a, b = pts[0], pts[-1]  # chords (B, K, 3)
         if S > 2:
             ab = b - a
@@ -160,7 +180,7 @@ class SweptVehicleCheck:
             dev = np.linalg.norm(rel - t[..., None] * ab[None], axis=-1).max(axis=0)  # (B, K)
         else:
             dev = np.zeros(a.shape[:2])
-        rad = radii[None, :] + dev + SUBSTEP_SLACK  # (B, K)
+        rad = np.atleast_2d(radii) + dev + SUBSTEP_SLACK  # (B, K)
         centre = 0.5 * (pts[0, :, 0] + pts[0, :, -1])  # cable midpoint at the first sample
         reach = (np.linalg.norm(pts - centre[None, :, None, :], axis=-1).max(axis=0)
                  + rad).max(axis=1)  # (B,)
