@@ -52,7 +52,7 @@ from cargo_prm.rollout import PolicyRollout, check_rule
 from cargo_prm.torch_policy import single_thread_torch  # noqa: F401 (the CLIs call it)
 from urban.conditions import CRUISE_SPEED, GUST_STD, GUST_TAU, condition_task
 from urban.dynamics import QuadLoadParams, hover_state
-from urban.rollout_checks import SweptVehicleCheck
+from urban.rollout_checks import DistanceMemo, SweptVehicleCheck
 from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
 
 POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool of 15 m edges (the least and
@@ -249,6 +249,7 @@ class SlungLoadBatch:
         self.collided = np.zeros(batch, dtype=bool)
         self.out_of_band = np.zeros(batch, dtype=bool)
         self.started_free = np.ones(batch, dtype=bool)
+        self.memo = DistanceMemo.empty(batch)  # the scene check's distance memo
 
     @property
     def batch(self) -> int:
@@ -289,6 +290,7 @@ class SlungLoadBatch:
         self.collided = np.zeros(b, dtype=bool)
         self.out_of_band = np.zeros(b, dtype=bool)
         self.started_free = np.ones(b, dtype=bool)
+        self.memo = DistanceMemo.empty(b)
         if self.check is not None:
             self.started_free = self.check.start_free(self.sim.state, self.sim.cable)
         return obs
@@ -298,7 +300,8 @@ class SlungLoadBatch:
         truncated = (self.sim.t >= self.limit - 1e-9) & ~violation & ~success
         self.clock += self.task.control_dt
         if self.check is not None:
-            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable)
+            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable,
+                                                 self.memo)
             self.collided = ~free | ~self.started_free
             self.out_of_band = ~in_band
             self.started_free = np.ones(self.batch, dtype=bool)  # reported once
@@ -344,6 +347,7 @@ class SlungLoadBatch:
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
+        self.memo.select(keep)
         _select_wrapper(self.agent, keep)
 
     def set_goals(self, index: np.ndarray, goals: np.ndarray) -> np.ndarray:

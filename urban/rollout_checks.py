@@ -34,6 +34,19 @@ whole swept vehicle; where Open3D's distance to the nearest triangle exceeds ``r
 is free without FCL (that ball is connected, surface-free and holds the vehicle's previous,
 outside pose, so it lies outside every building). One Open3D query per step for the batch.
 
+Distance memo. Over a flight the nearest surface is usually metres away while the vehicle moves
+centimetres per step, so the distance need not be asked every step. The distance to the scene
+is 1-Lipschitz: a robot that was ``d_ref`` from the nearest surface at a point ``c_ref`` is at
+least ``d_ref - |c - c_ref|`` from it at any ``c``. A :class:`DistanceMemo` keeps, per robot,
+the last point Open3D was asked at and its answer; a step whose ball (centre ``c``, radius
+``rho``) satisfies ``|c - c_ref| + rho + FLOAT_SLACK < d_ref`` is free without asking again
+(the same argument as the fast path, with that lower bound for the distance; ``FLOAT_SLACK``
+covers Open3D's float32 arithmetic). Every other step asks, and its answer becomes the memo.
+The verdicts are those of asking every step.
+
+The geometry of a step (tracks, chord deviations, ``rho``) and the band test are compiled
+(numba), one pass over the batch's samples.
+
 Altitude band. The quadrotor's height above the ground must stay in the band and the load must
 stay above the ground at every physics sample (the band is checked on the samples, as the
 simulator checks its own band; between samples the deviation is the slack above).
@@ -41,14 +54,21 @@ simulator checks its own band; between samples the deviation is the slack above)
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    njit = None
+
 from urban.collision import UrbanChecker, _rotation_z_to
 
 SUBSTEP_SLACK = 1e-3  # m: the deviation between 5 ms samples at accelerations up to 320 m/s^2
+FLOAT_SLACK = 1e-3  # m: Open3D's float32 distances and points, 1 km from the origin (< 1e-4 m)
 
 
 def cable_fractions(r_quad: float, r_load: float, r_cable: float,
@@ -70,11 +90,87 @@ def cable_fractions(r_quad: float, r_load: float, r_cable: float,
     return centres / length, float(np.sqrt(r_cable ** 2 + (h / 2) ** 2))
 
 
+def _step_geometry(states, cable, fractions, radii, ground, lo, hi, r_load, slack, a_out,
+                   b_out, rad_out, centre_out, reach_out, band_out):  # pragma: no cover
+    """Per robot of (S, B, 15) samples: each track's chord ends (B, K, 3) and capsule radius
+    (B, K) (ball + deviation from the chord + ``slack``), the cable midpoint at the first
+    sample (B, 3), the reach ``rho`` (B,), and the band test (B,) (module docstring)."""
+    S, B = states.shape[0], states.shape[1]
+    K = radii.shape[0]
+    for i in range(B):
+        L = cable[i]
+        ok = True
+        for s in range(S):
+            h = states[s, i, 2] - ground
+            load_h = h + L * states[s, i, 8] - r_load
+            if not (h >= lo and h <= hi and load_h > 0.0):  # NaN fails too
+                ok = False
+        band_out[i] = ok
+        qx0, qy0, qz0 = states[0, i, 0], states[0, i, 1], states[0, i, 2]
+        cx = qx0 + 0.5 * L * states[0, i, 6]
+        cy = qy0 + 0.5 * L * states[0, i, 7]
+        cz = qz0 + 0.5 * L * states[0, i, 8]
+        centre_out[i, 0], centre_out[i, 1], centre_out[i, 2] = cx, cy, cz
+        reach = 0.0
+        for k in range(K):
+            u = 0.0 if k == 0 else (1.0 if k == K - 1 else fractions[k - 1])
+            # chord: the track's first and last sample
+            ax = states[0, i, 0] + u * L * states[0, i, 6]
+            ay = states[0, i, 1] + u * L * states[0, i, 7]
+            az = states[0, i, 2] + u * L * states[0, i, 8]
+            bx = states[S - 1, i, 0] + u * L * states[S - 1, i, 6]
+            by = states[S - 1, i, 1] + u * L * states[S - 1, i, 7]
+            bz = states[S - 1, i, 2] + u * L * states[S - 1, i, 8]
+            ex, ey, ez = bx - ax, by - ay, bz - az
+            den = max(ex * ex + ey * ey + ez * ez, 1e-18)
+            dev = 0.0
+            far = 0.0
+            for s in range(S):
+                px = states[s, i, 0] + u * L * states[s, i, 6]
+                py = states[s, i, 1] + u * L * states[s, i, 7]
+                pz = states[s, i, 2] + u * L * states[s, i, 8]
+                rx, ry, rz = px - ax, py - ay, pz - az
+                t = min(max((rx * ex + ry * ey + rz * ez) / den, 0.0), 1.0)
+                dx, dy, dz = rx - t * ex, ry - t * ey, rz - t * ez
+                dev = max(dev, math.sqrt(dx * dx + dy * dy + dz * dz))
+                fx, fy, fz = px - cx, py - cy, pz - cz
+                far = max(far, math.sqrt(fx * fx + fy * fy + fz * fz))
+            r = radii[k] + dev + slack
+            rad_out[i, k] = r
+            a_out[i, k, 0], a_out[i, k, 1], a_out[i, k, 2] = ax, ay, az
+            b_out[i, k, 0], b_out[i, k, 1], b_out[i, k, 2] = bx, by, bz
+            reach = max(reach, far + r)
+        reach_out[i] = reach
+
+
+if njit is not None:
+    _step_geometry = njit(cache=True)(_step_geometry)
+
+
+@dataclass
+class DistanceMemo:
+    """Per robot: the point Open3D was last asked at (B, 3; NaN: never) and its distance to the
+    nearest surface there (B,), metres (module docstring). Follows the batch with
+    :meth:`select`; :meth:`reset` forgets everything (a new set of flights)."""
+
+    centre: np.ndarray
+    distance: np.ndarray
+
+    @classmethod
+    def empty(cls, batch: int) -> DistanceMemo:
+        return cls(np.full((batch, 3), np.nan), np.full(batch, -np.inf))
+
+    def select(self, keep: np.ndarray) -> None:
+        self.centre, self.distance = self.centre[keep], self.distance[keep]
+
+
 @dataclass
 class CheckCounts:
-    """Work done: states checked, those that needed FCL, FCL collide calls, seconds spent."""
+    """Work done: states checked, those whose distance was asked (not certified by the
+    memo), those that needed FCL, FCL collide calls, seconds spent."""
 
     states: int = 0
+    distance_queries: int = 0
     fcl_states: int = 0
     fcl_calls: int = 0
     seconds: float = 0.0
@@ -93,16 +189,6 @@ class SweptVehicleCheck:
         self.fractions, self.r_mid = cable_fractions(v.r_quad, v.r_load, v.r_cable,
                                                      v.cable_length)
         self.counts = CheckCounts()
-
-    def _tracks(self, states: np.ndarray, cable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(S, B, 15) states, (B,) cable lengths -> (S, B, K, 3) track points and (K,) radii."""
-        v = self.checker.vehicle
-        quad = states[:, :, 0:3]
-        load = quad + cable[None, :, None] * states[:, :, 6:9]
-        u = np.r_[0.0, self.fractions, 1.0]
-        pts = quad[:, :, None, :] + u[None, None, :, None] * (load - quad)[:, :, None, :]
-        radii = np.r_[v.r_quad, np.full(len(self.fractions), self.r_mid), v.r_load]
-        return pts, radii
 
     def band_ok(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
         """(S, B, 15) samples -> (B,): every sample's quadrotor height inside the band and its
@@ -130,47 +216,65 @@ class SweptVehicleCheck:
             ok[idx] = ~self.hits(s[:, idx], cable[idx])
         return ok
 
-    def step_free(self, states: np.ndarray, cable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def step_free(self, states: np.ndarray, cable: np.ndarray,
+                  memo: DistanceMemo | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(S, B, 15) samples of one control step (first: the state it started from) and (B,)
         flown cable lengths -> ``(free, in_band)``, bool (B,) each: the swept vehicle touches
-        no building surface; every sample lies in the altitude band."""
-        in_band = self.band_ok(states, cable)
-        return ~self.hits(states, cable), in_band
+        no building surface; every sample lies in the altitude band. ``memo``: the batch's
+        :class:`DistanceMemo` (updated here), which spares distance queries."""
+        t0 = time.perf_counter()
+        try:
+            hit, in_band = self._check(states, cable, memo)
+            return ~hit, in_band
+        finally:
+            self.counts.seconds += time.perf_counter() - t0
 
     def hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
         """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring)."""
         t0 = time.perf_counter()
         try:
-            return self._hits(states, cable)
+            return self._check(states, cable, None)[0]
         finally:
             self.counts.seconds += time.perf_counter() - t0
 
-    def _hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
+    def _geometry(self, states: np.ndarray, cable: np.ndarray):
+        S, B = states.shape[:2]
+        K = len(self.fractions) + 2
+        v = self.checker.vehicle
+        radii = np.r_[v.r_quad, np.full(len(self.fractions), self.r_mid), v.r_load]
+        a, b = np.empty((B, K, 3)), np.empty((B, K, 3))
+        rad, centre, reach = np.empty((B, K)), np.empty((B, 3)), np.empty(B)
+        band = np.empty(B, dtype=bool)
+        _step_geometry(np.ascontiguousarray(states, dtype=float),
+                       np.ascontiguousarray(np.broadcast_to(cable, (B,)), dtype=float),
+                       np.ascontiguousarray(self.fractions, dtype=float), radii,
+                       float(self.checker.scene.ground_z), float(self.checker.band.min_height),
+                       float(self.checker.band.max_height), float(v.r_load), SUBSTEP_SLACK,
+                       a, b, rad, centre, reach, band)
+        return a, b, rad, centre, reach, band
+
+    def _check(self, states: np.ndarray, cable: np.ndarray,
+               memo: DistanceMemo | None) -> tuple[np.ndarray, np.ndarray]:
         S, B = states.shape[:2]
         self.counts.states += B
         if B == 0:
-            return np.zeros(0, dtype=bool)
-        pts, radii = self._tracks(states, np.asarray(cable, dtype=float))  # (S, B, K, 3)
-        a, b = pts[0], pts[-1]  # chords (B, K, 3)
-        if S > 2:
-            ab = b - a
-            den = np.maximum(np.sum(ab * ab, axis=-1), 1e-18)
-            rel = pts - a[None]
-            t = np.clip(np.sum(rel * ab[None], axis=-1) / den[None], 0.0, 1.0)
-            dev = np.linalg.norm(rel - t[..., None] * ab[None], axis=-1).max(axis=0)  # (B, K)
-        else:
-            dev = np.zeros(a.shape[:2])
-        rad = radii[None, :] + dev + SUBSTEP_SLACK  # (B, K)
-        centre = 0.5 * (pts[0, :, 0] + pts[0, :, -1])  # cable midpoint at the first sample
-        reach = (np.linalg.norm(pts - centre[None, :, None, :], axis=-1).max(axis=0)
-                 + rad).max(axis=1)  # (B,)
-        hard = self.checker.surface_distance(centre) <= reach
+            return np.zeros(0, dtype=bool), np.ones(0, dtype=bool)
+        a, b, rad, centre, reach, in_band = self._geometry(states, np.asarray(cable, float))
+        ask = np.ones(B, dtype=bool)
+        if memo is not None:  # certified free by the last answer (1-Lipschitz distance)
+            moved = np.linalg.norm(centre - memo.centre, axis=1)
+            ask = ~(moved + reach + FLOAT_SLACK < memo.distance)  # NaN (never asked): ask
+        idx = np.flatnonzero(ask)
+        self.counts.distance_queries += idx.size
+        dist = self.checker.surface_distance(centre[idx])
+        if memo is not None:
+            memo.centre[idx], memo.distance[idx] = centre[idx], dist
+        hard = idx[dist <= reach[idx]]
         hit = np.zeros(B, dtype=bool)
-        idx = np.flatnonzero(hard)
-        self.counts.fcl_states += idx.size
-        if idx.size:
-            hit[idx] = self._capsules_hit(a[idx], b[idx], rad[idx])
-        return hit
+        self.counts.fcl_states += hard.size
+        if hard.size:
+            hit[hard] = self._capsules_hit(a[hard], b[hard], rad[hard])
+        return hit, in_band
 
     def _capsules_hit(self, a: np.ndarray, b: np.ndarray, rad: np.ndarray) -> np.ndarray:
         """(m, K, 3) chord ends and (m, K) radii -> (m,): any of a robot's K capsules touches

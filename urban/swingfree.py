@@ -77,9 +77,9 @@ from urban.dynamics import (
     VEL,
     QuadLoadParams,
     hover_state,
-    step,
     swing_angle,
 )
+from urban.dynamics_jit import control_period
 
 OBS_DIM = 15
 OBS_EXTRA_DIM = 18  # with TaskConfig.obs_extras: arrival kind, ceiling headroom, floor clearance
@@ -408,23 +408,16 @@ class SwingFreeSim:
                              * self.rng.normal(size=self.gust.shape))
                 wind = self.wind + self.gust
         substeps = int(round(c.control_dt / c.physics_dt))
-        slack = np.zeros(self.batch, dtype=bool)
-        band = np.zeros(self.batch, dtype=bool)
-        swing = np.zeros(self.batch)
         limited = bool(np.isfinite(self.ceiling).any() or np.isfinite(self.floor).any())
-        track = [self.state] if self.record_substeps else None
-        for _ in range(substeps):
-            self.state, tension = step(self.state, a, p, c.physics_dt, wind)
-            if track is not None:
-                track.append(self.state)
-            slack |= tension <= 0
-            self.min_tension = np.minimum(self.min_tension, tension)
-            swing = np.maximum(swing, swing_angle(self.state))
-            if limited:
-                load_z = self.state[:, 2] + self.cable * self.state[:, 8]
-                band |= (self.state[:, 2] > self.ceiling) | (load_z < self.floor)
+        track = np.empty((substeps + 1, self.batch, 15)) if self.record_substeps else None
+        # the compiled twin of ``substeps`` calls of urban.dynamics.step (bit-identical, tested)
+        self.state, seen = control_period(self.state, a, p, c.physics_dt, substeps, wind,
+                                          self.cable, *((self.ceiling, self.floor) if limited
+                                                        else (None, None)), track=track)
+        slack, band, swing = seen.slack, seen.band, seen.swing
+        self.min_tension = np.minimum(self.min_tension, seen.min_tension)
         if track is not None:
-            self.substeps = np.stack(track)
+            self.substeps = track
         self.max_swing = np.maximum(self.max_swing, swing)
         self.t += c.control_dt
         s = self.state

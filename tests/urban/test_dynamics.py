@@ -155,3 +155,43 @@ def test_compiled_single_vehicle_step_equals_the_batched_kernel(coupled):
         one, t_one = step_one(one, a, packed, DEFAULT_DT, wind)
         assert abs(t_batch[0] - t_one) < 1e-9
     assert np.abs(s[0] - one).max() < 1e-12
+
+
+@pytest.mark.parametrize("coupled", [True, False])
+def test_compiled_control_period_is_bit_identical_to_the_numpy_steps(coupled):
+    """What SwingFreeSim flies (urban.dynamics_jit.control_period) against ten numpy steps:
+    per-robot loads and cables, wind, saturated commands, a slack cable and the band."""
+    from urban.dynamics import swing_angle
+    from urban.dynamics_jit import control_period
+
+    rng = np.random.default_rng(11)
+    b = 64
+    p = replace(P, drag_quad=0.2, drag_load=0.05, coupled=coupled,
+                m_load=rng.uniform(0.2, 0.5, b), cable_length=rng.uniform(0.6, 1.0, b))
+    s = tilted(b, 0.4)
+    s[:, 3:6] = rng.normal(size=(b, 3))  # velocities
+    s[:, OMEGA] = np.cross(rng.normal(size=(b, 3)), s[:, CABLE])
+    s[0, CABLE] = E3  # load above the quadrotor: a slack cable
+    a = rng.uniform(-9, 9, (b, 3))  # beyond a_max and the tilt: saturated
+    wind = rng.normal(size=(b, 3))
+    ceiling = s[:, 2] + rng.uniform(-0.01, 0.05, b)
+    floor = s[:, 2] - p.cable_length - rng.uniform(-0.01, 0.05, b)
+    x, track, tension, swing = s.copy(), [s], np.full(b, np.inf), np.zeros(b)
+    slack, band = np.zeros(b, dtype=bool), np.zeros(b, dtype=bool)
+    for _ in range(10):
+        x, t = step(x, a, p, DEFAULT_DT, wind)
+        track.append(x)
+        tension, slack = np.minimum(tension, t), slack | (t <= 0)
+        swing = np.maximum(swing, swing_angle(x))
+        band |= (x[:, 2] > ceiling) | (x[:, 2] + p.cable_length * x[:, 8] < floor)
+    got_track = np.empty((11, b, 15))
+    before = s.copy()
+    new, seen = control_period(s, a, p, DEFAULT_DT, 10, wind, p.cable_length, ceiling, floor,
+                               track=got_track)
+    assert np.array_equal(new, x) and np.array_equal(got_track, np.stack(track))
+    assert np.array_equal(seen.min_tension, tension) and np.array_equal(seen.slack, slack)
+    assert np.array_equal(seen.swing, swing) and np.array_equal(seen.band, band)
+    assert band.any() and not band.all() and (slack[0] or not coupled)
+    assert np.array_equal(s, before)  # the input is not written to
+    unlimited = control_period(s, a, p, DEFAULT_DT, 10, wind)[1]
+    assert not unlimited.band.any()

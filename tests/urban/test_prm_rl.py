@@ -135,11 +135,49 @@ def test_fast_path_agrees_with_fcl_on_random_swung_steps(world):
     states[:, :, 6:9] = q
     cable = np.full(n, 0.8)
     fast = check.hits(states, cable)
-    pts, radii = check._tracks(states, cable)
-    exact = check._capsules_hit(pts[0], pts[-1], np.broadcast_to(radii + SUBSTEP_SLACK, (n, 2)))
+    a, b, rad = check._geometry(states, cable)[:3]
+    v = world.checker.vehicle
+    assert np.allclose(rad, np.array([v.r_quad, v.r_load]) + SUBSTEP_SLACK)  # straight moves
+    exact = check._capsules_hit(a, b, rad)
     assert fast.any() and not fast.all()
     assert np.array_equal(fast, exact)
     assert check.counts.fcl_states < n  # the distance query spared FCL most of them
+
+
+def test_distance_memo_gives_the_verdicts_of_asking_every_step(world):
+    """Flights past the 30 m block and through the thin wall, checked step by step with and
+    without the memo (the distance's 1-Lipschitz bound): the same collisions and band
+    verdicts, with far fewer distance queries."""
+    from urban.rollout_checks import DistanceMemo
+
+    rng = np.random.default_rng(9)
+    n, steps = 40, 60
+    start = np.c_[rng.uniform(-10, 30, n), rng.uniform(-20, 0, n), rng.uniform(10, 40, n)]
+    velocity = np.c_[rng.normal(0, 0.1, n), np.full(n, 0.6), rng.normal(0, 0.05, n)]
+    plain, memoised = SweptVehicleCheck(world.checker), SweptVehicleCheck(world.checker)
+    memo = DistanceMemo.empty(n)
+    cable = np.full(n, 0.8)
+    seen_hit = np.zeros(n, dtype=bool)
+    for k in range(steps):
+        t = (k + np.linspace(0.0, 1.0, 11))[:, None, None]
+        states = np.broadcast_to(hover_state(n), (11, n, 15)).copy()
+        states[:, :, 0:3] = start[None] + t * velocity[None]
+        swing = 0.3 * np.sin(0.2 * (k + np.linspace(0, 1, 11)))[:, None]
+        states[:, :, 6] = np.sin(swing)
+        states[:, :, 8] = -np.cos(swing)
+        free_a, band_a = plain.step_free(states, cable)
+        free_b, band_b = memoised.step_free(states, cable, memo)
+        assert np.array_equal(free_a, free_b) and np.array_equal(band_a, band_b)
+        assert np.array_equal(band_a, plain.band_ok(states, cable))
+        seen_hit |= ~free_a
+        if k == steps // 2:  # robots leaving the batch: the memo follows it
+            keep = np.arange(0, n, 2)
+            memo.select(keep)
+            start, velocity, cable, seen_hit = (start[keep], velocity[keep], cable[keep],
+                                                seen_hit[keep])
+            n = len(keep)
+    assert seen_hit.any() and not seen_hit.all()
+    assert memoised.counts.distance_queries < 0.3 * plain.counts.distance_queries
 
 
 def test_rollout_verdicts_do_not_depend_on_the_batch(world, net):
