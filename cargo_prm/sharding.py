@@ -198,9 +198,13 @@ class RayExecutor:
                                  ) from None
             self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         else:
+            # Ray nices its workers by 15 by default: on a machine shared with other work
+            # they would get a fraction of the cores the user asked for. Here they run at
+            # the command's own priority (``nice cargo-prm ...`` still applies to them).
             ray.init(num_cpus=int(workers), include_dashboard=False,
                      logging_level=logging.ERROR, log_to_driver=False,
-                     object_store_memory=int(object_store_bytes))
+                     object_store_memory=int(object_store_bytes),
+                     _system_config={"worker_niceness": 0})
             self._started = True
             self.workers = int(workers)
         self._task = ray.remote(num_cpus=1)(judge_shard)
