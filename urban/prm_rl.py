@@ -61,7 +61,7 @@ from cargo_prm.rollout import PolicyRollout, check_rule
 from cargo_prm.torch_policy import single_thread_torch  # noqa: F401 (the CLIs call it)
 from urban.conditions import CRUISE_SPEED, GUST_STD, GUST_TAU, condition_task
 from urban.dynamics import QuadLoadParams, hover_state
-from urban.rollout_checks import SweptVehicleCheck
+from urban.rollout_checks import DistanceMemo, SweptVehicleCheck
 from urban.swingfree import SwingFreeSim, TaskConfig, Tasks
 
 POOL_HOP = (4.0, 15.0)  # m, hops flown for the hand-over pool of 15 m edges (the least and
@@ -298,6 +298,7 @@ class SlungLoadBatch:
         self.out_of_band = np.zeros(batch, dtype=bool)
         self.started_free = np.ones(batch, dtype=bool)
         self.near = np.zeros(batch, dtype=bool)  # inside the clearance margin (validation)
+        self.memo = DistanceMemo.empty(batch)  # the scene check's distance memo
 
     @property
     def batch(self) -> int:
@@ -339,6 +340,7 @@ class SlungLoadBatch:
         self.collided = np.zeros(b, dtype=bool)
         self.out_of_band = np.zeros(b, dtype=bool)
         self.started_free = np.ones(b, dtype=bool)
+        self.memo = DistanceMemo.empty(b)
         if self.check is not None:
             self.started_free = self.check.start_free(self.sim.state, self.sim.cable)
         return obs
@@ -348,7 +350,8 @@ class SlungLoadBatch:
         truncated = (self.sim.t >= self.limit - 1e-9) & ~violation & ~success
         self.clock += self.task.control_dt
         if self.check is not None:
-            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable) \
+            free, in_band = self.check.step_free(self.sim.substeps, self.sim.cable,
+                                                 self.memo) \
                 if self.margins is None or self.margins.clearance <= 0 else self._step_clear()
             self.collided = ~free | ~self.started_free
             self.out_of_band = ~in_band
@@ -362,11 +365,11 @@ class SlungLoadBatch:
     def _step_clear(self) -> tuple[np.ndarray, np.ndarray]:
         """This step's ``(free, in_band)``; sets :attr:`near` where the swept vehicle came
         within the clearance margin of a surface without touching it."""
-        sub = self.sim.substeps
-        free, clear = self.check.step_clear(sub, self.sim.cable,
-                                            np.full(self.batch, self.margins.clearance))
+        free, clear, in_band = self.check.step_clear(
+            self.sim.substeps, self.sim.cable, np.full(self.batch, self.margins.clearance),
+            self.memo)
         self.near = free & ~clear
-        return free, self.check.band_ok(sub, self.sim.cable)
+        return free, in_band
 
     def _leg_limit(self, length: np.ndarray) -> np.ndarray:
         """(n,) leg time-outs (s) of legs ``length`` (m) long: the conditions' limit, times the
@@ -410,6 +413,7 @@ class SlungLoadBatch:
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
+        self.memo.select(keep)
         _select_wrapper(self.agent, keep)
 
     def set_goals(self, index: np.ndarray, goals: np.ndarray) -> np.ndarray:
