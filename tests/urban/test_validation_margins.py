@@ -20,7 +20,7 @@ from urban.prm_rl import (
     load_agent,
     seed_keys,
 )
-from urban.rollout_checks import SweptVehicleCheck
+from urban.rollout_checks import DistanceMemo, SweptVehicleCheck
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 CALM = RolloutConditions(pool_size=16, noisy=False, wind_max=0.0, gust_std=0.0)
@@ -43,12 +43,19 @@ def test_clearance_margin_grows_the_checked_volume(world):
     # beside the 30 m building's east face (x = 20), the load hanging straight down
     xs = np.array([20.0 + r + 0.2, 20.0 + r + 1.0, 20.0 + r - 0.2])
     states = np.concatenate([_samples(np.array([[x, 10.0, 25.0]] * 2)) for x in xs], axis=1)
-    free, clear = check.step_clear(states, cable, np.full(3, 0.5))
+    free, clear, in_band = check.step_clear(states, cable, np.full(3, 0.5))
     assert free.tolist() == [True, True, False]  # the vehicle's own volume
     assert clear.tolist() == [False, True, False]  # 0.2 m is inside the 0.5 m margin
-    free0, clear0 = check.step_clear(states, cable, np.zeros(3))
+    assert in_band.all()
+    free0, clear0, _ = check.step_clear(states, cable, np.zeros(3))
     assert np.array_equal(free0, clear0) and np.array_equal(free0, free)
     assert np.array_equal(free, check.step_free(states, cable)[0])
+    # with the batch's distance memo (main's compiled check): the same verdicts, step after
+    # step, though the memo spares distance queries
+    memo = DistanceMemo.empty(3)
+    for _ in range(3):
+        f, c, _ = check.step_clear(states, cable, np.full(3, 0.5), memo)
+        assert np.array_equal(f, free) and np.array_equal(c, clear)
 
 
 def test_margins_are_validated():
