@@ -102,6 +102,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=10260)
     p.add_argument("--queries", type=int, default=40)
     p.add_argument("--out", type=Path)
+    p.add_argument("--smoke", action="store_true",
+                   help="a few edges and 22 rollouts per group (checks the script runs)")
     args = p.parse_args(argv)
     from cargo_prm.lazy import LazyRoadmap
     from urban.collision import AltitudeBand
@@ -153,6 +155,8 @@ def main(argv=None) -> int:
     for name, edges, total in (("first legs", first, 150), ("route edges", route, 50),
                                ("near buildings, from rest", rest, 100),
                                ("near buildings, moving", moving, 100)):
+        if args.smoke:
+            edges, total = edges[:3], N_VALIDATION + 2
         groups[name] = roll(world, planner, edges, total)
         print(f"rolled {name} ({time.perf_counter() - t0:.0f} s)", flush=True)
     for name, d in groups.items():
