@@ -62,6 +62,30 @@ def import_into_sb3(model, actor) -> None:
         d.load_state_dict(s.state_dict())
 
 
+SB3_ACTOR_OF = {"DDPG": "DDPG", "TD3": "TD3", "SAC": "SAC", "TD3BC": "TD3"}
+# the SB3 algorithm whose actor a trained policy's algorithm has (TD3+BC trains TD3's actor)
+
+
+def sb3_model_with(actor, algorithm: str, env):
+    """An SB3 DDPG, TD3 or SAC model on ``env``'s spaces whose
+    ``predict(obs, deterministic=True)`` computes ``actor`` (a :func:`build_actor` module of a
+    policy trained by ``algorithm``: DDPG, TD3, SAC or TD3BC, which trains TD3's actor): the
+    peer that per-edge benchmarks step one observation at a time. Its hidden widths are read
+    from ``actor``."""
+    import stable_baselines3 as sb3
+    import torch.nn as nn
+
+    if algorithm not in SB3_ACTOR_OF:
+        raise InputError(f"no SB3 actor for a policy trained by {algorithm!r}; known: "
+                         f"{', '.join(sorted(SB3_ACTOR_OF))}")
+    hidden = [m.out_features for m in actor if isinstance(m, nn.Linear)][:-1]
+    cls = getattr(sb3, SB3_ACTOR_OF[algorithm])
+    model = cls("MlpPolicy", env, buffer_size=1, learning_starts=0, device="cpu",
+                policy_kwargs=dict(net_arch=hidden))
+    import_into_sb3(model, actor)
+    return model
+
+
 def check_state_shapes(state, actor, label: str, filename: str) -> None:
     """Raise :class:`InputError` naming the first tensor of ``state`` (a loaded ``state_dict``)
     that is missing, unexpected or shaped unlike ``actor``'s (built from the policy's JSON)."""

@@ -51,7 +51,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cargo_prm.keyed_noise import edge_keys  # noqa: E402
+from cargo_prm.peer_loop import per_edge_loop as loop_edges  # noqa: E402
 from cargo_prm.resources import scenes_dir  # noqa: E402
 from cargo_prm.roadmap import sample_free  # noqa: E402
 from indoor.prm_rl import (  # noqa: E402
@@ -81,53 +81,24 @@ def candidate_edges(world: IndoorWorld, n_edges: int, seed: int, radius: float =
     return np.asarray(a[:n_edges]), np.asarray(b[:n_edges])
 
 
-def sb3_model(policy, env):
-    from stable_baselines3 import DDPG, SAC, TD3
-
-    from cargo_prm.torch_policy import import_into_sb3
-
-    cls = {"DDPG": DDPG, "TD3": TD3, "SAC": SAC}[policy.meta["algorithm"]]
-    model = cls("MlpPolicy", env, buffer_size=1, learning_starts=0, device="cpu",
-                policy_kwargs=dict(net_arch=list(policy.meta["hidden"])))
-    import_into_sb3(model, policy.actor)
-    return model
-
-
 def peer_env(world, policy, config: RLPlannerConfig):
     """The peer's gymnasium env and SB3 model (built once, outside the timed loop, as the
     batched validator's planner is)."""
+    from cargo_prm.torch_policy import sb3_model_with
     from indoor.nav_env import DiffDriveNavEnv
 
     env = DiffDriveNavEnv(maps=[world.raw], robot=robot_for(world), task=ROLLOUT_TASK,
                           handover=config.handover)
-    return env, sb3_model(policy, env)
+    return env, sb3_model_with(policy.actor, policy.meta["algorithm"], env)
 
 
 def per_edge_loop(world, policy, a, b, config: RLPlannerConfig, planner, peer=None):
-    """The peer: gymnasium env + SB3 predict, one rollout at a time, same keys and rule
-    (``peer``: its (env, model) from :func:`peer_env`, built here when None)."""
+    """The peer (:func:`cargo_prm.peer_loop.per_edge_loop`): gymnasium env + SB3 predict, one
+    rollout at a time, same keys and rule (``peer``: its (env, model) from :func:`peer_env`,
+    built here when None); returns successes per edge and env steps."""
     env, model = peer or peer_env(world, policy, config)
-    n, need = config.n_rollouts, planner.min_successes()
-    wins = np.zeros(len(a), dtype=np.int64)
-    steps = 0
-    for i in range(len(a)):
-        keys = edge_keys(config.seed, a[i:i + 1], b[i:i + 1], n)
-        fails = 0
-        for r in range(n):
-            obs, _ = env.reset(options={"start": a[i], "goal": b[i], "key": int(keys[r])})
-            while True:
-                action, _ = model.predict(obs, deterministic=True)
-                obs, _, terminated, truncated, info = env.step(action)
-                steps += 1
-                if terminated or truncated:
-                    break
-            if info["is_success"]:
-                wins[i] += 1
-            else:
-                fails += 1
-                if fails > n - need:
-                    break
-    return wins, steps
+    res = loop_edges(env, model, a, b, config.seed, config.n_rollouts, planner.min_successes())
+    return res.wins, res.steps
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -192,7 +163,8 @@ def bench_loop(args, world, policy, config) -> int:
         print("the cold and warm batched runs disagree", file=sys.stderr)
         return 1
     peer = peer_env(world, policy, config)
-    wa, wb = candidate_edges(world, 1, args.seed + 2)
+    wa, wb = (x[:1] for x in candidate_edges(world, 10, args.seed + 2))  # (4 nodes may
+    # hold no pair within 3 m: ask for 10 edges, keep one)
     per_edge_loop(world, policy, wa, wb, config, planner, peer)  # warm-up edge, not timed
     t0 = time.perf_counter()
     wins, steps_loop = per_edge_loop(world, policy, a, b, config, planner, peer)

@@ -3,6 +3,8 @@
 
     python tools/bench_urban_rollouts.py [--edges 100] [--rollouts 20] [--seed 0]
                                          [--agents net,shield] [--skip-threads]
+                                         [--sections edges,threads,loop]
+                                         [--loop-edges 8] [--loop-lengths 20,60]
 
 1. Edges: ``--edges`` candidate edges of 4-15 m in the shipped downtown scene (a free node,
    then a free end point at a random direction, mostly horizontal, and distance; seed
@@ -18,12 +20,28 @@
    process of this script spins on the other core (the contention of a shared 2-core machine).
    Then the same edge validation with the network alone at the default thread count, for the
    ratio the fix buys end to end.
+3. Loop (``--sections loop``, not run by default): the batched validator against its per-edge
+   peer on the SAME ``--loop-edges`` downtown candidate edges of ``--loop-lengths`` metres
+   (PRM-RL's 60 m roadmap offers 20-60 m edges) with the same N (``--rollouts``), the same
+   agent (the network with its chained-flight wrapper, no shield), the same rule, seed and
+   hand-over pool: (a) :meth:`UrbanRollout.connect`, all rollouts of all edges stepped as one
+   batch; (b) :func:`cargo_prm.peer_loop.per_edge_loop`: for each edge, its rollouts one at a
+   time through the gymnasium env :class:`urban.edge_env.UrbanEdgeEnv` (a batch-1
+   :class:`urban.prm_rl.SlungLoadBatch`: the same keyed noise, wind, gusts, starts, arrivals,
+   time-outs and swept scene check) stepped with stable-baselines3's ``model.predict(obs,
+   deterministic=True)`` (the shipped weights in an SB3 TD3 actor). Both are timed warm: the
+   batched planner's second call (its first, cold call, with numba's and torch's first-call
+   set-up, is printed beside it), the peer after one warm-up rollout, each with its hand-over
+   pool, env and model made before the clock starts. Prints seconds, edges/s, rollout
+   steps/s, the ratios, and whether the verdicts (and the kept edges' success counts and
+   costs) are identical.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import os
 import sys
 import time
 from pathlib import Path
@@ -32,6 +50,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cargo_prm.peer_loop import per_edge_loop  # noqa: E402
+from cargo_prm.torch_policy import single_thread_torch  # noqa: E402
 from urban.prm_rl import RLPlannerConfig, UrbanRollout, load_agent  # noqa: E402
 from urban.world import UrbanWorld  # noqa: E402
 
@@ -119,20 +139,39 @@ def main() -> int:
     parser.add_argument("--rollouts", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--agents", default="net,shield")
-    parser.add_argument("--skip-threads", action="store_true")
+    parser.add_argument("--skip-threads", action="store_true",
+                        help="leave out the threads section")
+    parser.add_argument("--sections", default="edges,threads",
+                        help="comma-separated sections: edges, threads, loop (batched against "
+                             "the per-edge gym + SB3 loop; default: edges,threads)")
+    parser.add_argument("--loop-edges", type=int, default=8,
+                        help="edges of the loop section (the per-edge peer is slow)")
+    parser.add_argument("--loop-batched-edges", type=int, default=200,
+                        help="the batched validator also validates this many edges (the "
+                             "loop's among them) in one call: a roadmap build's batch")
+    parser.add_argument("--loop-lengths", default="20,60",
+                        help="shortest,longest edge of the loop section, m (default 20,60)")
     args = parser.parse_args()
+    sections = set(args.sections.split(","))
+    if args.skip_threads:
+        sections.discard("threads")
     default_threads = torch.get_num_threads()
     world = UrbanWorld.load("downtown")
+    single_thread_torch()
+    code = bench_loop(world, args) if "loop" in sections else 0
+    if "edges" not in sections and "threads" not in sections:
+        return code
     a, b = candidate_edges(world, args.edges, args.seed)
     length = np.linalg.norm(b - a, axis=1)
     print(f"downtown: {len(a)} candidate edges of {length.min():.1f}-{length.max():.1f} m "
           f"(mean {length.mean():.1f}), {args.rollouts} rollouts each, seed {args.seed}")
-    torch.set_num_threads(1)
     results = {}
-    print("| agent | torch threads | seconds | edges/s | rollout steps | steps/s | kept | "
-          "scene check s | us/state | states to FCL | hand-over pool s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for name in args.agents.split(","):
+    agents = args.agents.split(",") if "edges" in sections else []
+    if agents:
+        print("| agent | torch threads | seconds | edges/s | rollout steps | steps/s | kept | "
+              "scene check s | us/state | states to FCL | hand-over pool s |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name in agents:
         agent = load_agent(shield=name == "shield")
         r = validate(world, agent, a, b, args.rollouts, args.seed)
         results[name] = r
@@ -140,8 +179,8 @@ def main() -> int:
               f"{r['steps_per_s']:,.0f} | {r['kept']} | {r['check_s']:.2f} | "
               f"{r['check_us_per_state']:.1f} | {r['fcl_share']:.2%} | {r['pool_s']:.1f} |",
               flush=True)
-    if args.skip_threads:
-        return 0
+    if "threads" not in sections:
+        return code
     policy = load_agent(shield=False)
     print(f"\npolicy forward pass (TorchPolicy.act), ms per call; torch default "
           f"{default_threads} threads vs 1:")
@@ -170,8 +209,98 @@ def main() -> int:
         if not np.array_equal(verdicts[default_threads], verdicts[1]):
             print("WARNING: verdicts differ between thread counts")
     torch.set_num_threads(1)
-    return 0
+    return code
 
+
+def bench_loop(world, args) -> int:
+    """Section 3 (module docstring): batched against the per-edge gym + SB3 loop."""
+    from urban.edge_env import peer
+
+    lo, hi = (float(x) for x in args.loop_lengths.split(","))
+    k = args.loop_edges
+    big_a, big_b = candidate_edges(world, max(k, args.loop_batched_edges), args.seed + 3, lo, hi)
+    a, b = big_a[:k], big_b[:k]
+    length = np.linalg.norm(b - a, axis=1)
+    big_len = np.linalg.norm(big_b - big_a, axis=1)
+    net = load_agent(shield=False)
+    config = RLPlannerConfig(n_rollouts=args.rollouts, seed=args.seed)
+    planner = UrbanRollout(world, net, config)
+    n = config.n_rollouts
+    t0 = time.perf_counter()
+    planner.pool  # noqa: B018 - the hand-over pool, flown once per planner, not timed
+    t_pool = time.perf_counter() - t0
+    print(f"== loop: downtown, {len(a)} candidate edges of {length.min():.1f}-"
+          f"{length.max():.1f} m (mean {length.mean():.1f}; asked {lo:g}-{hi:g} m), N = {n}, "
+          f"threshold {config.threshold}, seed {args.seed}; agent {net.name} (the network "
+          f"with its chained-flight wrapper, no shield); hand-over pool {t_pool:.1f} s "
+          "(not timed)", flush=True)
+    t0 = time.perf_counter()
+    cold = planner.connect(a, b)
+    t_cold = time.perf_counter() - t0
+    planner.rollout_steps = 0
+    t0 = time.perf_counter()
+    batched = planner.connect(a, b)
+    t_batch = time.perf_counter() - t0
+    steps_batch = planner.rollout_steps
+    if not (np.array_equal(cold.ok, batched.ok) and np.array_equal(cold.cost, batched.cost)):
+        print("the cold and warm batched calls disagree", file=sys.stderr)
+        return 1
+    big = None
+    if len(big_a) > k:
+        planner.rollout_steps = 0
+        t0 = time.perf_counter()
+        big = planner.connect(big_a, big_b)
+        t_big = time.perf_counter() - t0
+        steps_big = planner.rollout_steps
+    env, model = peer(planner, net)
+    wa, wb = candidate_edges(world, 1, args.seed + 4, lo, hi)
+    per_edge_loop(env, model, wa, wb, config.seed, 1, 1)  # warm-up rollout, not timed
+    t0 = time.perf_counter()
+    loop = per_edge_loop(env, model, a, b, config.seed, n, planner.min_successes())
+    t_loop = time.perf_counter() - t0
+    loop_ok = (length <= planner.max_distance) & planner.accept(loop.wins)
+    rate_loop = loop.steps / t_loop
+    print("| validator | edges | seconds | edges/s | rollout steps | steps/s | ratio, edges/s "
+          "| ratio, steps/s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| per-edge gym env + SB3 predict, warm | {k} | {t_loop:.2f} | {k / t_loop:.3f} | "
+          f"{loop.steps:,} | {rate_loop:,.0f} | 1x | 1x |")
+    rows = [("batched UrbanRollout.connect, warm, the same edges", k, t_batch, steps_batch),
+            ("batched, cold (first call of the process), the same edges", k, t_cold, None)]
+    if big is not None:
+        rows.append((f"batched, warm, {len(big_a)} edges ({big_len.min():.0f}-"
+                     f"{big_len.max():.0f} m, the loop's {k} among them)", len(big_a), t_big,
+                     steps_big))
+    for name, m, secs, steps in rows:
+        step_cols = ("| | |" if steps is None else
+                     f"| {steps:,} | {steps / secs:,.0f} |")
+        step_ratio = "" if steps is None else f"{steps / secs / rate_loop:.0f}x"
+        print(f"| {name} | {m} | {secs:.2f} | {m / secs:.3f} {step_cols} "
+              f"{(m / secs) / (k / t_loop):.0f}x | {step_ratio} |")
+    code = 0
+    for label, got in (("the same edges", batched), ("in the large batch", big)):
+        if got is None:
+            continue
+        ok = got.ok[:k]
+        wins = np.rint(got.success_rate[:k] * n).astype(np.int64)
+        same = ok == loop_ok
+        kept = ok & loop_ok
+        same_kept = (np.array_equal(wins[kept], loop.wins[kept])
+                     and np.array_equal(got.cost[:k][kept], loop.cost()[kept]))
+        print(f"verdicts, loop vs batched {label}: identical on {int(same.sum())} of {k} edges "
+              f"({int(ok.sum())} kept by the batch, {int(loop_ok.sum())} by the loop); the kept "
+              f"edges' success counts and mean flight times identical: {same_kept}")
+        for i in np.flatnonzero(~same):
+            print(f"  edge {i} ({length[i]:.1f} m): batch {wins[i]}/{n}, loop "
+                  f"{loop.wins[i]}/{loop.rollouts[i]} run")
+        code = code or int(not (same.all() and same_kept))
+    if big is not None:
+        print(f"(the {len(big_a)}-edge row's edges/s ratio takes the loop's rate on its {k} "
+              "edges for all of them: the loop's time is linear in the edges, one after the "
+              "other; its steps/s ratio compares measured rates)")
+    print(f"1-minute load average after: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
+          flush=True)
+    return code
 
 if __name__ == "__main__":
     raise SystemExit(main())

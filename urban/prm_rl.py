@@ -249,6 +249,7 @@ class SlungLoadBatch:
         self.collided = np.zeros(batch, dtype=bool)
         self.out_of_band = np.zeros(batch, dtype=bool)
         self.started_free = np.ones(batch, dtype=bool)
+        self.reward = np.zeros(batch)  # the swing-free task's reward of the last step
 
     @property
     def batch(self) -> int:
@@ -294,7 +295,7 @@ class SlungLoadBatch:
         return obs
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        obs, _, success, violation, _ = self.sim.step(actions)
+        obs, self.reward, success, violation, _ = self.sim.step(actions)
         truncated = (self.sim.t >= self.limit - 1e-9) & ~violation & ~success
         self.clock += self.task.control_dt
         if self.check is not None:
@@ -340,7 +341,7 @@ class SlungLoadBatch:
         sim.batch = len(keep)
         if isinstance(sim.rng, KeyedGenerator):
             sim.rng.select(keep)
-        for name in ("clock", "collided", "out_of_band", "started_free", "limit"):
+        for name in ("clock", "collided", "out_of_band", "started_free", "limit", "reward"):
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]

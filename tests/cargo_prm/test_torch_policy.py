@@ -51,3 +51,18 @@ def test_load_round_trip_and_missing_files(tmp_path):
     assert np.allclose(policy.act(x), actor(torch.as_tensor(x)).detach().numpy())
     with pytest.raises(InputError, match="needs q.pt and q.json"):
         TorchPolicy.load(tmp_path / "q")
+
+
+@pytest.mark.parametrize("algo", ["DDPG", "TD3", "SAC", "TD3BC"])
+def test_sb3_model_with_predicts_the_actor(algo):
+    from cargo_prm.torch_policy import sb3_model_with
+
+    torch.manual_seed(0)
+    actor = build_actor(3, 2, [8, 8])
+    model = sb3_model_with(actor, algo, BoxEnv())
+    obs = np.random.default_rng(1).uniform(-1, 1, (4, 3)).astype(np.float32)
+    want = TorchPolicy(actor, {}).act(obs)
+    got, _ = model.predict(obs, deterministic=True)
+    assert np.allclose(got, want, atol=1e-6)
+    with pytest.raises(InputError, match="PPO"):
+        sb3_model_with(actor, "PPO", BoxEnv())
