@@ -260,23 +260,25 @@ def bench_loop(world, args) -> int:
     t_loop = time.perf_counter() - t0
     loop_ok = (length <= planner.max_distance) & planner.accept(loop.wins)
     rate_loop = loop.steps / t_loop
-    print("| validator | edges | seconds | edges/s | rollout steps | steps/s | ratio, edges/s "
-          "| ratio, steps/s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
-    print(f"| per-edge gym env + SB3 predict, warm | {k} | {t_loop:.2f} | {k / t_loop:.3f} | "
-          f"{loop.steps:,} | {rate_loop:,.0f} | 1x | 1x |")
-    rows = [("batched UrbanRollout.connect, warm, the same edges", k, t_batch, steps_batch),
-            ("batched, cold (first call of the process), the same edges", k, t_cold, None)]
+    print("| validator | edges | kept | seconds | edges/s | rollout steps | steps/s | ratio, "
+          "edges/s | ratio, steps/s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| per-edge gym env + SB3 predict, warm | {k} | {int(loop_ok.sum())} | "
+          f"{t_loop:.2f} | {k / t_loop:.3f} | {loop.steps:,} | {rate_loop:,.0f} | 1x | 1x |")
+    rows = [("batched UrbanRollout.connect, warm, the same edges", batched, t_batch,
+             steps_batch),
+            ("batched, cold (first call of the process), the same edges", cold, t_cold, None)]
     if big is not None:
         rows.append((f"batched, warm, {len(big_a)} edges ({big_len.min():.0f}-"
-                     f"{big_len.max():.0f} m, the loop's {k} among them)", len(big_a), t_big,
-                     steps_big))
-    for name, m, secs, steps in rows:
+                     f"{big_len.max():.0f} m, mean {big_len.mean():.1f}; the loop's {k} among "
+                     "them)", big, t_big, steps_big))
+    for name, res, secs, steps in rows:
+        m = len(res.ok)
         step_cols = ("| | |" if steps is None else
                      f"| {steps:,} | {steps / secs:,.0f} |")
         step_ratio = "" if steps is None else f"{steps / secs / rate_loop:.0f}x"
-        print(f"| {name} | {m} | {secs:.2f} | {m / secs:.3f} {step_cols} "
-              f"{(m / secs) / (k / t_loop):.0f}x | {step_ratio} |")
+        print(f"| {name} | {m} | {int(res.ok.sum())} | {secs:.2f} | {m / secs:.3f} "
+              f"{step_cols} {(m / secs) / (k / t_loop):.0f}x | {step_ratio} |")
     code = 0
     for label, got in (("the same edges", batched), ("in the large batch", big)):
         if got is None:
