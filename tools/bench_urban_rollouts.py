@@ -4,7 +4,8 @@
     python tools/bench_urban_rollouts.py [--edges 100] [--rollouts 20] [--seed 0]
                                          [--agents net,shield] [--skip-threads]
                                          [--sections edges,threads,loop]
-                                         [--loop-edges 8] [--loop-lengths 20,60]
+                                         [--loop-edges 16] [--loop-batched-edges 200]
+                                         [--loop-lengths 20,60]
 
 1. Edges: ``--edges`` candidate edges of 4-15 m in the shipped downtown scene (a free node,
    then a free end point at a random direction, mostly horizontal, and distance; seed
@@ -144,7 +145,7 @@ def main() -> int:
     parser.add_argument("--sections", default="edges,threads",
                         help="comma-separated sections: edges, threads, loop (batched against "
                              "the per-edge gym + SB3 loop; default: edges,threads)")
-    parser.add_argument("--loop-edges", type=int, default=8,
+    parser.add_argument("--loop-edges", type=int, default=16,
                         help="edges of the loop section (the per-edge peer is slow)")
     parser.add_argument("--loop-batched-edges", type=int, default=200,
                         help="the batched validator also validates this many edges (the "
@@ -212,6 +213,13 @@ def main() -> int:
     return code
 
 
+def _timed(fn, *args):
+    """``fn(*args)``, (wall-clock s, this process's CPU s)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    return out, (time.perf_counter() - t0, time.process_time() - c0)
+
+
 def bench_loop(world, args) -> int:
     """Section 3 (module docstring): batched against the per-edge gym + SB3 loop."""
     from urban.edge_env import peer
@@ -234,13 +242,9 @@ def bench_loop(world, args) -> int:
           f"threshold {config.threshold}, seed {args.seed}; agent {net.name} (the network "
           f"with its chained-flight wrapper, no shield); hand-over pool {t_pool:.1f} s "
           "(not timed)", flush=True)
-    t0 = time.perf_counter()
-    cold = planner.connect(a, b)
-    t_cold = time.perf_counter() - t0
+    cold, t_cold = _timed(planner.connect, a, b)
     planner.rollout_steps = 0
-    t0 = time.perf_counter()
-    batched = planner.connect(a, b)
-    t_batch = time.perf_counter() - t0
+    batched, t_batch = _timed(planner.connect, a, b)
     steps_batch = planner.rollout_steps
     if not (np.array_equal(cold.ok, batched.ok) and np.array_equal(cold.cost, batched.cost)):
         print("the cold and warm batched calls disagree", file=sys.stderr)
@@ -248,23 +252,21 @@ def bench_loop(world, args) -> int:
     big = None
     if len(big_a) > k:
         planner.rollout_steps = 0
-        t0 = time.perf_counter()
-        big = planner.connect(big_a, big_b)
-        t_big = time.perf_counter() - t0
+        big, t_big = _timed(planner.connect, big_a, big_b)
         steps_big = planner.rollout_steps
     env, model = peer(planner, net)
     wa, wb = candidate_edges(world, 1, args.seed + 4, lo, hi)
     per_edge_loop(env, model, wa, wb, config.seed, 1, 1)  # warm-up rollout, not timed
-    t0 = time.perf_counter()
-    loop = per_edge_loop(env, model, a, b, config.seed, n, planner.min_successes())
-    t_loop = time.perf_counter() - t0
+    loop, t_loop = _timed(per_edge_loop, env, model, a, b, config.seed, n,
+                          planner.min_successes())
     loop_ok = (length <= planner.max_distance) & planner.accept(loop.wins)
-    rate_loop = loop.steps / t_loop
-    print("| validator | edges | kept | seconds | edges/s | rollout steps | steps/s | ratio, "
-          "edges/s | ratio, steps/s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rate_loop, cpu_rate_loop = loop.steps / t_loop[0], loop.steps / t_loop[1]
+    print("| validator | edges | kept | seconds | CPU s | edges/s | rollout steps | steps/s | "
+          "ratio, edges/s | ratio, steps/s | ratio, steps per CPU s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     print(f"| per-edge gym env + SB3 predict, warm | {k} | {int(loop_ok.sum())} | "
-          f"{t_loop:.2f} | {k / t_loop:.3f} | {loop.steps:,} | {rate_loop:,.0f} | 1x | 1x |")
+          f"{t_loop[0]:.2f} | {t_loop[1]:.2f} | {k / t_loop[0]:.3f} | {loop.steps:,} | "
+          f"{rate_loop:,.0f} | 1x | 1x | 1x |")
     rows = [("batched UrbanRollout.connect, warm, the same edges", batched, t_batch,
              steps_batch),
             ("batched, cold (first call of the process), the same edges", cold, t_cold, None)]
@@ -272,13 +274,14 @@ def bench_loop(world, args) -> int:
         rows.append((f"batched, warm, {len(big_a)} edges ({big_len.min():.0f}-"
                      f"{big_len.max():.0f} m, mean {big_len.mean():.1f}; the loop's {k} among "
                      "them)", big, t_big, steps_big))
-    for name, res, secs, steps in rows:
+    for name, res, (secs, cpu), steps in rows:
         m = len(res.ok)
-        step_cols = ("| | |" if steps is None else
-                     f"| {steps:,} | {steps / secs:,.0f} |")
-        step_ratio = "" if steps is None else f"{steps / secs / rate_loop:.0f}x"
-        print(f"| {name} | {m} | {int(res.ok.sum())} | {secs:.2f} | {m / secs:.3f} "
-              f"{step_cols} {(m / secs) / (k / t_loop):.0f}x | {step_ratio} |")
+        edge_ratio = (m / secs) / (k / t_loop[0])
+        step_txt = ("| | | {edge_ratio:.0f}x | | |" if steps is None else
+                    f"| {steps:,} | {steps / secs:,.0f} | {edge_ratio:.0f}x | "
+                    f"{steps / secs / rate_loop:.0f}x | {steps / cpu / cpu_rate_loop:.0f}x |")
+        print(f"| {name} | {m} | {int(res.ok.sum())} | {secs:.2f} | {cpu:.2f} | "
+              f"{m / secs:.3f} {step_txt.format(edge_ratio=edge_ratio)}")
     code = 0
     for label, got in (("the same edges", batched), ("in the large batch", big)):
         if got is None:
@@ -299,7 +302,8 @@ def bench_loop(world, args) -> int:
     if big is not None:
         print(f"(the {len(big_a)}-edge row's edges/s ratio takes the loop's rate on its {k} "
               "edges for all of them: the loop's time is linear in the edges, one after the "
-              "other; its steps/s ratio compares measured rates)")
+              "other; its steps/s ratios compare measured rates; CPU s: this process's CPU "
+              "time, which the other jobs' load moves less than the wall clock)")
     print(f"1-minute load average after: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
           flush=True)
     return code
