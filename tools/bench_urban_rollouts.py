@@ -33,9 +33,14 @@
    deterministic=True)`` (the shipped weights in an SB3 TD3 actor). Both are timed warm: the
    batched planner's second call (its first, cold call, with numba's and torch's first-call
    set-up, is printed beside it), the peer after one warm-up rollout, each with its hand-over
-   pool, env and model made before the clock starts. Prints seconds, edges/s, rollout
-   steps/s, the ratios, and whether the verdicts (and the kept edges' success counts and
-   costs) are identical.
+   pool, env and model made before the clock starts. The batched validator then also
+   validates ``--loop-batched-edges`` edges drawn the same way (the loop's among them) in one
+   call, the batch a roadmap build hands it; that row's edges/s ratio takes the loop's rate on
+   its edges for all of them (the loop's time is linear in the edges), its steps/s ratio
+   compares measured rates. Prints wall-clock and CPU seconds, edges/s, rollout steps/s, the
+   ratios (by wall clock, and per CPU second, which the shared machine's load moves less),
+   and whether the verdicts (and the kept edges' success counts and costs) are identical, in
+   the small and in the large batch; exits 1 if not.
 """
 
 from __future__ import annotations
