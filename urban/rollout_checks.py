@@ -229,11 +229,35 @@ class SweptVehicleCheck:
         finally:
             self.counts.seconds += time.perf_counter() - t0
 
-    def hits(self, states: np.ndarray, cable: np.ndarray) -> np.ndarray:
-        """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring)."""
+    def step_clear(self, states: np.ndarray, cable: np.ndarray, margin: np.ndarray,
+                   memo: DistanceMemo | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step_free` with a clearance margin: ``(free, clear, in_band)``, bool (B,)
+        each; ``clear``: the swept vehicle also keeps ``margin`` (B,) metres from every surface
+        (each track's capsule grown by it; ``clear`` implies ``free``). One check with the grown
+        capsules (the memo's distances hold for any radius); only the robots it flags are
+        checked again with the vehicle's own."""
         t0 = time.perf_counter()
         try:
-            return self._check(states, cable, None)[0]
+            margin = np.broadcast_to(np.asarray(margin, dtype=float), (states.shape[1],))
+            hit, in_band = self._check(states, cable, memo, margin)
+            clear = ~hit
+            free = clear.copy()
+            again = np.flatnonzero(hit & (margin > 0))
+            if again.size:
+                cable = np.broadcast_to(np.asarray(cable, dtype=float), (states.shape[1],))
+                free[again] = ~self._check(states[:, again], cable[again], None)[0]
+            return free, clear, in_band
+        finally:
+            self.counts.seconds += time.perf_counter() - t0
+
+    def hits(self, states: np.ndarray, cable: np.ndarray,
+             extra: np.ndarray | None = None) -> np.ndarray:
+        """(S, B, 15) samples -> (B,): a track's capsule touches the scene (module docstring);
+        ``extra`` (B,) metres grows every capsule of a robot (a clearance margin)."""
+        t0 = time.perf_counter()
+        try:
+            return self._check(states, cable, None, extra)[0]
         finally:
             self.counts.seconds += time.perf_counter() - t0
 
@@ -253,13 +277,16 @@ class SweptVehicleCheck:
                        a, b, rad, centre, reach, band)
         return a, b, rad, centre, reach, band
 
-    def _check(self, states: np.ndarray, cable: np.ndarray,
-               memo: DistanceMemo | None) -> tuple[np.ndarray, np.ndarray]:
+    def _check(self, states: np.ndarray, cable: np.ndarray, memo: DistanceMemo | None,
+               extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         S, B = states.shape[:2]
         self.counts.states += B
         if B == 0:
             return np.zeros(0, dtype=bool), np.ones(0, dtype=bool)
         a, b, rad, centre, reach, in_band = self._geometry(states, np.asarray(cable, float))
+        if extra is not None:  # every capsule grown by the robot's margin, and so its reach
+            grow = np.broadcast_to(np.asarray(extra, dtype=float), (B,))
+            rad, reach = rad + grow[:, None], reach + grow
         ask = np.ones(B, dtype=bool)
         if memo is not None:  # certified free by the last answer (1-Lipschitz distance)
             moved = np.linalg.norm(centre - memo.centre, axis=1)
