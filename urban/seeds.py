@@ -52,4 +52,5 @@ def seed_kind(seed: int) -> str:
 # seeds of ``condition_seed`` (1,000,000 + 1,000 x condition).
 PRM_SELECTION_SEEDS = range(10_100, 10_300)
 PRM_REPORT_SEED = 1_050_000
-PRM_REPORT_SEEDS = (PRM_REPORT_SEED, 1_050_002)  # the README's two runs (40 + 60 queries)
+PRM_REPORT_SEEDS = (PRM_REPORT_SEED, 1_050_002,  # the README's two early runs (40 + 60 queries)
+                    1_050_004)  # the run after the validation margins (never looked at before)
