@@ -47,9 +47,9 @@ def seed_kind(seed: int) -> str:
 
 
 # ``cargo-prm urban eval-prm`` (issue 11): its settings (connection distance, the lazy estimate's
-# speed, the rollouts) were chosen on PRM_SELECTION_SEEDS; its README figures come from
-# PRM_REPORT_SEED (with PRM_REPORT_SEED + 1 for the flights' noise), away from the condition
-# seeds of ``condition_seed`` (1,000,000 + 1,000 x condition).
+# speed, the rollouts, the validation margins: seed 10,260) were chosen on PRM_SELECTION_SEEDS;
+# its README figures come from PRM_REPORT_SEED (with PRM_REPORT_SEED + 1 for the flights'
+# noise), away from the condition seeds of ``condition_seed`` (1,000,000 + 1,000 x condition).
 PRM_SELECTION_SEEDS = range(10_100, 10_300)
 PRM_REPORT_SEED = 1_050_000
 PRM_REPORT_SEEDS = (PRM_REPORT_SEED, 1_050_002,  # the README's two early runs (40 + 60 queries)
