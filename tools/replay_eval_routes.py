@@ -39,13 +39,13 @@ def main(argv=None) -> int:
     p.add_argument("--csv", type=Path)
     p.add_argument("--no-shield", action="store_true")
     args = p.parse_args(argv)
-    from cargo_prm.executive import OUTCOMES, REACHED, Executive
+    from cargo_prm.executive import OUTCOMES, REACHED
     from cargo_prm.lazy import LazyRoadmap
     from cargo_prm.missions import read_mission
     from urban.collision import AltitudeBand
-    from urban.eval_prm import draw_queries
+    from urban.eval_prm import draw_queries, route_flights
     from urban.fly_sim import TelemetryRecorder, mission_route, write_telemetry
-    from urban.prm_rl import RolloutConditions, flight_simulator, load_agent, seed_keys
+    from urban.prm_rl import RolloutConditions, load_agent, seed_keys
     from urban.world import UrbanWorld
 
     single_thread_torch()
@@ -70,14 +70,7 @@ def main(argv=None) -> int:
         ids.append(q)
         routes.append(r)
     agent = load_agent(None, shield=not args.no_shield)
-    cond = RolloutConditions()
-    sim = flight_simulator(world, len(routes), cond, agent=agent)
-    limit = float(sum(cond.leg_limit(np.linalg.norm(np.diff(r, axis=0), axis=1)).sum()
-                      for r in routes))
-    exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,
-                    time_limit=limit, arrive_on_success=True)
-    if hasattr(agent, "reset"):
-        agent.reset()
+    sim, exe = route_flights(world, agent, routes, RolloutConditions())
     rec = TelemetryRecorder(sim, None, rows=args.csv is not None)
     keys = seed_keys(args.seed + 1, args.queries)[np.array(ids) - 1]
     res = exe.run(rec, agent, routes, None, keys=keys, finals=np.stack([r[-1] for r in routes]))

@@ -97,14 +97,32 @@ def landing_z(world, goal: np.ndarray) -> float:
         return check_landing(world.checker, goal, "roof")
 
 
+def route_flights(world, controller, paths: list[np.ndarray], conditions):
+    """The simulator and executive that fly ``paths`` ((k_i, 3) waypoints each, scene ENU m)
+    in one batch as eval-prm flies them: pass-through switches inside the task's radius, at
+    rest at each path's last waypoint, a time limit of the sum of every leg's time-out; the
+    controller's per-flight state reset. Returns ``(simulator, executive)``."""
+    from cargo_prm.executive import Executive
+    from urban.prm_rl import flight_simulator
+
+    sim = flight_simulator(world, len(paths), conditions, agent=controller)
+    limit = float(sum(conditions.leg_limit(np.linalg.norm(np.diff(p, axis=0), axis=1)).sum()
+                      for p in paths))
+    exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,
+                    time_limit=limit, arrive_on_success=True)
+    if hasattr(controller, "reset"):
+        controller.reset()
+    return sim, exe
+
+
 def fly_routes(world, controller, routes: list[np.ndarray | None], seed: int, conditions,
                progress=None, label: str = "flying") -> dict:
     """Fly every route that exists (None: no path) in one batch; per route the outcome
     (``reached``, ``swing``, ``building``, ``band``, ``timeout``, ``no path``), flight time
     (s) and largest swing (deg)."""
-    from cargo_prm.executive import REACHED, TIMEOUT, Executive
+    from cargo_prm.executive import REACHED, TIMEOUT
     from urban.fly_sim import TelemetryRecorder
-    from urban.prm_rl import flight_simulator, seed_keys
+    from urban.prm_rl import seed_keys
 
     n = len(routes)
     have = [i for i, r in enumerate(routes) if r is not None]
@@ -114,13 +132,7 @@ def fly_routes(world, controller, routes: list[np.ndarray | None], seed: int, co
     if not have:
         return {"outcome": outcome, "time_s": flight_time, "max_swing_deg": swing}
     paths = [routes[i] for i in have]
-    sim = flight_simulator(world, len(paths), conditions, agent=controller)
-    limit = float(sum(conditions.leg_limit(np.linalg.norm(np.diff(p, axis=0), axis=1)).sum()
-                      for p in paths))
-    exe = Executive(switch_radius=sim.task.pass_radius, goal_radius=sim.task.goal_radius,
-                    time_limit=limit, arrive_on_success=True)
-    if hasattr(controller, "reset"):
-        controller.reset()
+    sim, exe = route_flights(world, controller, paths, conditions)
     from cargo_prm.progress import resolve
 
     with resolve(progress).task(label, unit="steps") as task:
