@@ -323,17 +323,16 @@ def control_period(state: np.ndarray, a_cmd: np.ndarray, p: QuadLoadParams, dt: 
 
     limited = ceiling is not None and floor is not None
     inf = np.full(b, np.inf)
-    lowest = np.full(b, np.inf)
-    out = PeriodResult(np.full(b, np.inf), np.zeros(b, dtype=bool), lowest,
-                       np.zeros(b, dtype=bool))
+    min_tension, lowest = np.full(b, np.inf), np.full(b, np.inf)
+    slack, band = np.zeros(b, dtype=bool), np.zeros(b, dtype=bool)
     _period(new, a, per_robot(p.m_quad), per_robot(p.m_load), per_robot(p.cable_length),
             float(p.g), float(p.tau), float(p.drag_quad), float(p.drag_load), bool(p.coupled),
             float(p.a_max), float(np.tan(p.tilt_max)), float(dt), w, int(n_steps),
             per_robot(p.cable_length if cable is None else cable),
             per_robot(ceiling) if limited else inf, per_robot(floor) if limited else -inf,
             limited, np.empty((0, b, 15)) if track is None else track,
-            out.min_tension, out.slack, lowest, out.band)
+            min_tension, slack, lowest, band)
     # the largest swing is the arccos of the lowest cosine (arccos decreases): numpy's arccos,
     # as urban.dynamics.swing_angle takes it at every step
-    out.swing = np.arccos(np.clip(lowest, -1.0, 1.0))
+    out = PeriodResult(min_tension, slack, np.arccos(np.clip(lowest, -1.0, 1.0)), band)
     return new, out
