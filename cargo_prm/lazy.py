@@ -54,6 +54,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from cargo_prm.atomic import atomic_write
+from cargo_prm.bridges import BridgeRule, bridge_nodes
 from cargo_prm.constrained import constrained_shortest_path, reliability_budget
 from cargo_prm.errors import InputError, NoPathError, RoadmapFileError
 from cargo_prm.local_planner import EdgeBatch, LocalPlanner
@@ -329,6 +330,8 @@ class QueryStats:
         validated_roadmap_edges: roadmap candidates validated by this query (cached after).
         validated_attach_edges: start/goal edges validated (not cached: they end at the query).
         rejected: edges the planner rejected during this query.
+        bridge_nodes: query-time bridge nodes offered around the start and the goal
+            (:mod:`cargo_prm.bridges`).
         seconds: wall time of the query.
     """
 
@@ -336,6 +339,7 @@ class QueryStats:
     validated_roadmap_edges: int = 0
     validated_attach_edges: int = 0
     rejected: int = 0
+    bridge_nodes: int = 0
     seconds: float = 0.0
 
 
@@ -343,7 +347,8 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
                *, objective: str = "cost", min_reliability: float | None = None,
                estimate: EdgeEstimate | None = None, smooth: bool = False,
                stats: QueryStats | None = None, paths_per_round: int = 3,
-               progress: Progress | None = None, prefer_judged: bool = False) -> Path:
+               progress: Progress | None = None, prefer_judged: bool = False,
+               bridges: BridgeRule | None = None) -> Path:
     """Plan from ``start`` to ``goal``, validating only the edges the best path needs.
 
     Args:
@@ -370,6 +375,9 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
             judged path (the round loop stops once one is as reliable as the best optimistic
             path; the module docstring). Default off: ties by cost, as an eager query breaks
             them.
+        bridges: an end with few roadmap nodes in reach also gets query-time bridge nodes
+            (:mod:`cargo_prm.bridges`: ``end -> bridge -> node`` legs, judged like start and
+            goal edges, not cached). None: only the direct attachments.
 
     Raises:
         InputError: bad objective or floor, start or goal outside the space or in collision.
@@ -394,18 +402,8 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
     n = base.n_nodes
     s_node, g_node = n, n + 1
 
-    # attach candidates: start -> node, node -> goal, start -> goal; judged by the geometric
-    # stand-in (reach, prefilter) and given their estimates
-    s_idx = _neighbours(base, start) if n else np.empty(0, np.int64)
-    g_idx = _neighbours(base, goal) if n else np.empty(0, np.int64)
-    direct = float(base.space.distance(start[None], goal[None])[0]) <= \
-        base.params.connection_distance
-    a_pts = np.concatenate([np.repeat(start[None], s_idx.size, 0), base.nodes[g_idx],
-                            start[None][:int(direct)]])
-    b_pts = np.concatenate([base.nodes[s_idx], np.repeat(goal[None], g_idx.size, 0),
-                            goal[None][:int(direct)]])
-    a_src = np.concatenate([np.full(s_idx.size, s_node), g_idx, [s_node] * int(direct)])
-    a_dst = np.concatenate([s_idx, np.full(g_idx.size, g_node), [g_node] * int(direct)])
+    a_pts, b_pts, a_src, a_dst, bridge_pts = _attach_candidates(base, planner, start, goal,
+                                                                bridges, stats)
     geo = DeferredPlanner(planner, estimate).connect(a_pts, b_pts) if len(a_pts) else None
     keep = geo.ok if geo is not None else np.zeros(0, dtype=bool)
     a_pts, b_pts = a_pts[keep], b_pts[keep]
@@ -427,7 +425,7 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
         e_src, e_dst = np.concatenate([e_src, e_dst]), np.concatenate([e_dst, e_src])
     g_src = np.concatenate([e_src, a_src])
     g_dst = np.concatenate([e_dst, a_dst])
-    size = n + 2
+    size = n + 2 + len(bridge_pts)
     n_road = len(e_src)
 
     def unjudged(route: np.ndarray) -> np.ndarray:
@@ -503,7 +501,7 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
 
     pos = route  # graph edge indices: roadmap candidates first, then start/goal edges
     nodes_seq = np.concatenate([[g_src[route[0]]], g_dst[route]])
-    pts = np.concatenate([base.nodes, start[None], goal[None]])[nodes_seq]
+    pts = np.concatenate([base.nodes, start[None], goal[None], bridge_pts])[nodes_seq]
     leg_cost = np.where(pos < n_road, lazy.cost[pos % max(m, 1)],
                         att_cost[np.maximum(pos - n_road, 0) % max(n_att, 1)])
     leg_rate = np.where(pos < n_road, lazy.success_rate[pos % max(m, 1)],
@@ -512,6 +510,56 @@ def lazy_query(lazy: LazyRoadmap, planner: LocalPlanner, start: np.ndarray, goal
     path = Path(pts, node_ids, leg_cost, leg_rate)
     stats.seconds = time.perf_counter() - t0
     return shortcut_smooth(path, planner) if smooth else path
+
+
+def _attach_candidates(base: Roadmap, planner: LocalPlanner, start: np.ndarray, goal: np.ndarray,
+                       bridges: BridgeRule | None, stats: QueryStats):
+    """A query's candidate edges besides the roadmap's, as ``(a_pts, b_pts, a_src, a_dst,
+    bridge_pts)``: start -> node, node -> goal, start -> goal (within the connection rule),
+    and through bridge nodes (start -> bridge -> node, node -> bridge -> goal) where an end
+    has fewer than ``bridges.min_neighbours`` nodes in reach. Graph indices: the roadmap's
+    ``n`` nodes, then the start (``n``), the goal (``n + 1``) and the bridges."""
+    n = base.n_nodes
+    s_node, g_node = n, n + 1
+    s_idx = _neighbours(base, start) if n else np.empty(0, np.int64)
+    g_idx = _neighbours(base, goal) if n else np.empty(0, np.int64)
+    direct = float(base.space.distance(start[None], goal[None])[0]) <= \
+        base.params.connection_distance
+    pieces = [(np.repeat(start[None], s_idx.size, 0), base.nodes[s_idx],
+               np.full(s_idx.size, s_node), s_idx),
+              (base.nodes[g_idx], np.repeat(goal[None], g_idx.size, 0),
+               g_idx, np.full(g_idx.size, g_node)),
+              (start[None][:int(direct)], goal[None][:int(direct)],
+               [s_node] * int(direct), [g_node] * int(direct))]
+    extra = [np.empty((0, base.space.dim))]
+    if bridges is not None:
+        for end, end_node, near, outward in ((start, s_node, s_idx, True),
+                                             (goal, g_node, g_idx, False)):
+            if near.size >= bridges.min_neighbours:
+                continue
+            pts = bridge_nodes(base, planner.checker, end, bridges)
+            first = n + 2 + sum(len(e) for e in extra)  # graph index of its first bridge
+            for j, bridge in enumerate(pts):
+                b_node = first + j
+                b_near = _neighbours(base, bridge)
+                ends = end[None]
+                here = np.repeat(bridge[None], b_near.size, 0)
+                if outward:  # start -> bridge, bridge -> nodes
+                    pieces.append((ends, bridge[None], [end_node], [b_node]))
+                    pieces.append((here, base.nodes[b_near], np.full(b_near.size, b_node),
+                                   b_near))
+                else:  # nodes -> bridge, bridge -> goal
+                    pieces.append((bridge[None], ends, [b_node], [end_node]))
+                    pieces.append((base.nodes[b_near], here, b_near,
+                                   np.full(b_near.size, b_node)))
+            extra.append(pts)
+            stats.bridge_nodes += len(pts)
+    bridge_pts = np.concatenate(extra)
+    a_pts = np.concatenate([np.reshape(p[0], (-1, base.space.dim)) for p in pieces])
+    b_pts = np.concatenate([np.reshape(p[1], (-1, base.space.dim)) for p in pieces])
+    a_src = np.concatenate([np.asarray(p[2], dtype=np.int64) for p in pieces])
+    a_dst = np.concatenate([np.asarray(p[3], dtype=np.int64) for p in pieces])
+    return a_pts, b_pts, a_src, a_dst, bridge_pts
 
 
 def _risk(rates: np.ndarray) -> float:

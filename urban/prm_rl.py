@@ -38,7 +38,9 @@ validation) and :class:`cargo_prm.executive.Executive` (path following) both dri
   2% of the time (issue 11's report failures: a first leg whose climbing arc from rest came
   down onto a building 2.0% of the time, one whose climb into the ceiling crawled past its
   time-out 1.4% of the time, both 20 of 20 in validation). A margin turns those tails into
-  misses the 20 rollouts do see. The executive's flights (:func:`flight_simulator`) keep the
+  misses the 20 rollouts do see. The clearance margin is waived within ``end_radius`` (1 m)
+  of the query's own start and goal and ramps back beyond it (a query's end may lie closer
+  to a wall than the margin). The executive's flights (:func:`flight_simulator`) keep the
   vehicle's own volume and the full time-out.
 * Scene: every control step's swept vehicle (quadrotor, cable and load at their simulated,
   swung positions) is checked against the buildings and the altitude band by
@@ -81,6 +83,8 @@ CLEARANCE_MARGIN = 0.5  # m a validation rollout keeps from the buildings, beyon
 # first legs and 150 route edges, 0.75 cut the time-outs from 0.22 to 0 and from 0.57 to 0.13
 # for 2 and 3 more refused
 TIME_FRACTION = 0.75
+END_RADIUS = 1.0  # m: the clearance margin is waived this close to the query's own start and
+# goal and ramps back (1 m per m) beyond (:class:`ValidationMargins`)
 VERSION = 4  # of the rollouts' rules, in the planner's fingerprint (a roadmap built by older
 # rules is rebuilt, not reused)
 
@@ -181,19 +185,31 @@ class ValidationMargins:
             closer than that to a wall then has no edge: on the selection edges most failures
             near buildings came within 3 m of a leg's end).
         time_fraction: a rollout must arrive within this fraction of the leg's time-out.
+        end_radius: metres around the query's own start (a flight from rest there) and goal
+            (an arrival at rest there) inside which the margin is waived; beyond, it ramps
+            back at 1 m per metre: a robot ``d`` metres from that end keeps
+            ``min(clearance, max(0, d - end_radius))``. Why: a query's end is any free point,
+            and one closer than the margin to a wall would otherwise refuse every edge to it
+            (issue 11's report run: a goal 0.66 m beyond the vehicle's volume from a wall);
+            the distance to the wall grows by up to 1 m per metre flown away from it, so a leg
+            leaving such an end square to the wall meets the ramp. Roadmap edges (node to
+            node) keep the full margin. 0: no waiver.
     """
 
     clearance: float = CLEARANCE_MARGIN
     time_fraction: float = TIME_FRACTION
+    end_radius: float = END_RADIUS
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.clearance) and self.clearance >= 0):
             raise InputError(f"the clearance margin must be 0 m or more, got {self.clearance}")
+        if not (np.isfinite(self.end_radius) and self.end_radius >= 0):
+            raise InputError(f"the end radius must be 0 m or more, got {self.end_radius}")
         if not 0.0 < self.time_fraction <= 1.0:
             raise InputError(f"the time fraction must lie in (0, 1], got {self.time_fraction}")
 
 
-NO_MARGINS = ValidationMargins(clearance=0.0, time_fraction=1.0)
+NO_MARGINS = ValidationMargins(clearance=0.0, time_fraction=1.0, end_radius=0.0)
 
 
 def handover_states(policy, conditions: RolloutConditions, params: QuadLoadParams,
@@ -299,6 +315,8 @@ class SlungLoadBatch:
         self.started_free = np.ones(batch, dtype=bool)
         self.reward = np.zeros(batch)  # the swing-free task's reward of the last step
         self.near = np.zeros(batch, dtype=bool)  # inside the clearance margin (validation)
+        self.ends = np.full((batch, 2, 3), np.nan)  # the query's start / goal a robot's leg
+        # leaves from rest / arrives at rest at (NaN: none), where the margin is waived
         self.memo = DistanceMemo.empty(batch)  # the scene check's distance memo
 
     @property
@@ -332,6 +350,9 @@ class SlungLoadBatch:
                               len(self.pool) - 1)
             states[moving] = self.pool[pick[moving]]
         pass_through = ~self._delivery(goals, self.finals)
+        self.ends = np.full((b, 2, 3), np.nan)
+        self.ends[at_rest, 0] = starts[at_rest]
+        self.ends[~pass_through, 1] = goals[~pass_through]
         tasks = Tasks(goals - starts, states, pass_through, *self._band(starts),
                       np.full(b, np.nan), np.full(b, np.nan))
         obs = self.sim.reset(starts, goals, rng, tasks=tasks)
@@ -367,10 +388,24 @@ class SlungLoadBatch:
         """This step's ``(free, in_band)``; sets :attr:`near` where the swept vehicle came
         within the clearance margin of a surface without touching it."""
         free, clear, in_band = self.check.step_clear(
-            self.sim.substeps, self.sim.cable, np.full(self.batch, self.margins.clearance),
-            self.memo)
+            self.sim.substeps, self.sim.cable, self.required_clearance(), self.memo)
         self.near = free & ~clear
         return free, in_band
+
+    def required_clearance(self) -> np.ndarray:
+        """(B,) metres each robot's swept vehicle keeps from the buildings in this step: the
+        margin, ramped down near its leg's query start or goal (:class:`ValidationMargins`,
+        ``end_radius``; the quadrotor's nearest sample of the step to that end counts)."""
+        m = self.margins
+        need = np.full(self.batch, m.clearance)
+        has_end = np.isfinite(self.ends[:, :, 0])
+        if m.end_radius > 0 and has_end.any():
+            rows = np.flatnonzero(has_end.any(axis=1))
+            quad = self.sim.substeps[:, rows, 0:3]  # (S, r, 3)
+            gap = np.linalg.norm(quad[:, :, None, :] - self.ends[rows][None], axis=3)
+            near = np.min(np.where(has_end[rows][None], gap, np.inf), axis=(0, 2))
+            need[rows] = np.minimum(m.clearance, np.maximum(0.0, near - m.end_radius))
+        return need
 
     def _leg_limit(self, length: np.ndarray) -> np.ndarray:
         """(n,) leg time-outs (s) of legs ``length`` (m) long: the conditions' limit, times the
@@ -411,7 +446,7 @@ class SlungLoadBatch:
         if isinstance(sim.rng, KeyedGenerator):
             sim.rng.select(keep)
         for name in ("clock", "collided", "out_of_band", "started_free", "limit", "reward",
-                     "near"):
+                     "near", "ends"):
             setattr(self, name, getattr(self, name)[keep])
         if self.finals is not None:
             self.finals = self.finals[keep]
@@ -428,6 +463,8 @@ class SlungLoadBatch:
         sim.goal[idx] = goals
         finals = None if self.finals is None else self.finals[idx]
         sim.pass_through[idx] = ~self._delivery(goals, finals)
+        self.ends[idx] = np.nan  # a leg from a switch: in motion, not from the query's start
+        self.ends[idx[~sim.pass_through[idx]], 1] = goals[~sim.pass_through[idx]]
         sim.t[idx] = 0.0
         self.limit[idx] = self._leg_limit(np.linalg.norm(goals - sim.state[idx, 0:3], axis=1))
         sim.prev_dist[idx] = np.linalg.norm(goals - sim.state[idx, 0:3], axis=1)

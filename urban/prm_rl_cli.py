@@ -115,8 +115,11 @@ def rl_query(lazy, planner, start, goal, *, objective: str = "cost",
              min_reliability: float | None = None, smooth: bool = False, roadmap_file=None,
              progress=None, stats=None, quiet: bool = False,
              paths_per_round: int = PATHS_PER_ROUND):
-    """Query the PRM-RL roadmap, rolling out the unjudged edges its best paths need; prints
-    what was rolled out and keeps the new verdicts in ``roadmap_file``."""
+    """Query the PRM-RL roadmap, rolling out the unjudged edges its best paths need; an end
+    with fewer than 3 nodes in reach also gets 16 query-time bridge nodes
+    (:mod:`cargo_prm.bridges`); prints what was rolled out and keeps the new verdicts in
+    ``roadmap_file``."""
+    from cargo_prm.bridges import BridgeRule
     from cargo_prm.lazy import QueryStats, lazy_query
 
     stats = stats if stats is not None else QueryStats()
@@ -125,11 +128,14 @@ def rl_query(lazy, planner, start, goal, *, objective: str = "cost",
         return lazy_query(lazy, planner, start, goal, objective=objective,
                           min_reliability=min_reliability, estimate=edge_estimate(),
                           smooth=smooth, stats=stats, progress=progress,
-                          paths_per_round=paths_per_round, prefer_judged=True)
+                          paths_per_round=paths_per_round, prefer_judged=True,
+                          bridges=BridgeRule())
     finally:
         stats.seconds = time.perf_counter() - t0
         if not quiet:
-            print(f"lazy      {stats.rounds} searches, {stats.validated_roadmap_edges} roadmap "
+            bridged = f", {stats.bridge_nodes} bridge nodes" if stats.bridge_nodes else ""
+            print(f"lazy      {stats.rounds} searches{bridged}, "
+                  f"{stats.validated_roadmap_edges} roadmap "
                   f"and {stats.validated_attach_edges} start/goal edges rolled out "
                   f"({stats.rejected} refused) in {stats.seconds:.1f} s; "
                   f"{lazy.n_validated:,} of {lazy.n_candidates:,} candidate edges judged in "

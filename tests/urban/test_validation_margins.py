@@ -2,6 +2,8 @@
 clearance from the buildings along the leg and arrived well inside the leg's time-out (issue
 11's report failures: a 98%-reliable first leg that passed 20 of 20 rollouts)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -133,3 +135,62 @@ def test_margins_are_in_the_planner_fingerprint_and_not_in_the_flights(world, ne
         flight_simulator(world, 1, CALM), net, [path], None, keys=seed_keys(0, 1),
         finals=path[-1:])
     assert res.outcome[0] == REACHED  # the same pass along the wall flies in the executive
+
+
+def test_the_margin_ramps_down_near_the_query_s_own_ends_only(world):
+    margins = ValidationMargins(clearance=0.5, time_fraction=1.0, end_radius=1.0)
+    start, goal = np.array([60.0, 60.0, 40.0]), np.array([60.0, 90.0, 40.0])
+    sim = SlungLoadBatch(3, SweptVehicleCheck(world.checker), conditions=CALM, pool=None,
+                         origins=start[None], deliveries=goal[None], margins=margins)
+    # robot 0 leaves the query's start, robot 1 arrives at its goal, robot 2 neither
+    other = np.array([[60.0, 70.0, 40.0], [60.0, 80.0, 40.0]])
+    sim.reset(np.stack([start, other[0], other[0]]), np.stack([other[1], goal, other[1]]),
+              None, keys=seed_keys(0, 3))
+    for offset, want in ((0.0, 0.0), (1.2, 0.2), (1.5, 0.5), (3.0, 0.5)):
+        quad = np.stack([start + [offset, 0, 0], goal - [0, offset, 0],
+                         other[0] + [offset, 0, 0]])
+        sim.sim.substeps = np.repeat(_samples(quad).transpose(1, 0, 2), 2, axis=0)  # (2, 3, 15)
+        need = sim.required_clearance()
+        assert need[0] == pytest.approx(want) and need[1] == pytest.approx(want)
+        assert need[2] == pytest.approx(0.5)  # a leg between roadmap nodes: the full margin
+    sim.set_goals(np.array([0]), other[1:])  # a switch: in motion, from no query end
+    assert sim.required_clearance()[0] == pytest.approx(0.5)
+    sim.select(np.array([1, 2]))
+    assert np.isfinite(sim.ends[0, 1]).all() and not np.isfinite(sim.ends[1]).any()
+    with pytest.raises(InputError, match="end radius"):
+        ValidationMargins(end_radius=-1.0)
+
+
+def _leave_wall(world, net, margins, origin: bool, n=2):
+    """Rollouts from rest 0.2 m outside the vehicle's volume from the 30 m building's east
+    face, flying 16 m straight away from it; ``origin``: the start is the query's start.
+    Returns (success, near, collided) per robot."""
+    r = world.checker.vehicle.r_quad
+    start = np.array([20.0 + r + 0.2, 10.0, 25.0])
+    goal = start + np.array([16.0, 0.0, 0.0])
+    sim = SlungLoadBatch(n, SweptVehicleCheck(world.checker), conditions=CALM, pool=None,
+                         origins=start[None] if origin else None, margins=margins)
+    obs = sim.reset(np.repeat(start[None], n, 0), np.repeat(goal[None], n, 0), None,
+                    keys=edge_keys(0, start[None], goal[None], n))
+    ok, near, hit, done = (np.zeros(n, dtype=bool) for _ in range(4))
+    for _ in range(1200):
+        obs, d, s, _ = sim.step(net.act(obs))
+        ok |= s & ~done
+        near |= sim.near & ~done
+        hit |= sim.collided & ~done
+        done |= d
+        if done.all():
+            break
+    assert done.all()
+    return ok, near, hit
+
+
+def test_a_query_start_next_to_a_wall_is_left_under_the_ramped_margin(world, net):
+    waived = ValidationMargins(clearance=0.5, time_fraction=1.0, end_radius=1.0)
+    ok, near, hit = _leave_wall(world, net, waived, origin=True)
+    assert ok.all() and not near.any() and not hit.any()
+    # the same leg with the margin everywhere, or from a roadmap node (not the query's
+    # start): every rollout starts inside the margin and fails
+    for margins, origin in ((replace(waived, end_radius=0.0), True), (waived, False)):
+        ok, near, _ = _leave_wall(world, net, margins, origin=origin)
+        assert not ok.any() and near.all()
