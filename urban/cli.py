@@ -376,6 +376,10 @@ def run_plan(args: argparse.Namespace) -> int:
     rl = rl_planner(args, world)
     planner, release = world.planner, (lambda: None)
     if rl is not None:
+        from urban.end_room import check_end_room
+
+        check_end_room(world.checker, start, "start")
+        check_end_room(world.checker, goal, "goal")
         from cargo_prm.sharding import sharded
 
         print(f"planner   PRM-RL: {rl.n_rollouts} rollouts per edge, kept at >= "

@@ -1,9 +1,10 @@
 """``cargo-prm urban eval-prm``: PRM-SL against PRM-RL on long random queries across a city.
 
 Queries: ``--queries`` random start/goal pairs at least ``--min-distance`` (1 km) apart in the
-scene, both free for the whole vehicle, in the altitude band, with a clear take-off column
-under the start and a clear descent to the ground (or a roof) under the goal, so that each
-route is also a flyable delivery mission. Each query is planned twice:
+scene, both free for the whole vehicle with the agent's 0.5 m at-rest tolerance of room
+(:mod:`urban.end_room`), in the altitude band, with a clear take-off column under the start
+and a clear descent to the ground (or a roof) under the goal, so that each route is also a
+flyable delivery mission. Each query is planned twice:
 
 * PRM-SL: the straight-line roadmap of ``cargo-prm urban plan`` (``--sl-nodes`` nodes,
   connection distance ``--sl-connection-distance``), shortest path, shortcut-smoothed;
@@ -39,8 +40,10 @@ METHODS = ("agent on PRM-SL", "agent on PRM-RL", "PD on PRM-SL")
 def draw_queries(world, n: int, min_distance: float, rng: np.random.Generator,
                  tries: int = 200) -> tuple[np.ndarray, np.ndarray]:
     """(n, 3) starts and goals (scene ENU m) at least ``min_distance`` apart horizontally and
-    in 3-D, free for the vehicle, with a clear take-off under the start and a clear descent
-    under the goal."""
+    in 3-D, free for the vehicle with the agent's at-rest tolerance of room
+    (:mod:`urban.end_room`), with a clear take-off under the start and a clear descent under
+    the goal."""
+    from urban.end_room import ends_have_room
     from urban.flight_checks import check_landing, check_takeoff
 
     lo, hi = world.space.low, world.space.high
@@ -53,6 +56,7 @@ def draw_queries(world, n: int, min_distance: float, rng: np.random.Generator,
         ok = checker.points_free(points) & world.space.contains(points)
         cable = checker.vehicle.cable_length * np.eye(3)[2]
         ok &= ~checker.inside(points) & ~checker.inside(points - cable)
+        ok[ok] = ends_have_room(checker, points[ok])
         for i in np.flatnonzero(ok):
             try:
                 if end == "start":
