@@ -39,8 +39,8 @@ def test_rl_plan_refuses_an_end_without_room(small_scene, tmp_path, capsys,  # n
                                              monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, "urban", "plan", "--scene", str(small_scene), "--nodes", "10",
-                       "--alt-band", "10,30", "--local-planner", "rl", "--start", "4.1,0,20", "--goal", "15,15,20",
-                       "--out", "m.plan")
+                       "--alt-band", "10,30", "--local-planner", "rl", "--start", "4.1,0,20",
+                       "--goal", "15,15,20", "--out", "m.plan")
     assert code == 2, err
     assert "start (4.1, 0.0, 20.0) is closer than 0.5 m" in one_line(err)
     assert not list(tmp_path.iterdir())
