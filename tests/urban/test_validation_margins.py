@@ -67,20 +67,13 @@ def test_margins_are_validated():
         ValidationMargins(time_fraction=0.0)
 
 
-def _fly_along_wall(world, net, margins, n=2):
-    """Rollouts from rest along the 30 m building's east face, 0.5 m outside the vehicle's
-    volume, 16 m long; returns (success, near, collided) per robot."""
-    r = world.checker.vehicle.r_quad
-    start = np.array([20.0 + r + 0.5, 2.0, 25.0])
-    goal = start + np.array([0.0, 16.0, 0.0])
-    sim = SlungLoadBatch(n, SweptVehicleCheck(world.checker), conditions=CALM, pool=None,
-                         margins=margins)
+def _roll(sim, net, start, goal):
+    """Fly every robot of ``sim`` from ``start`` to ``goal`` (the edge's noise keys) to the
+    end; returns (success, near, collided) per robot."""
+    n = sim.batch
     obs = sim.reset(np.repeat(start[None], n, 0), np.repeat(goal[None], n, 0), None,
                     keys=edge_keys(0, start[None], goal[None], n))
-    ok = np.zeros(n, dtype=bool)
-    near = np.zeros(n, dtype=bool)
-    hit = np.zeros(n, dtype=bool)
-    done = np.zeros(n, dtype=bool)
+    ok, near, hit, done = (np.zeros(n, dtype=bool) for _ in range(4))
     for _ in range(1200):
         obs, d, s, _ = sim.step(net.act(obs))
         ok |= s & ~done
@@ -91,6 +84,17 @@ def _fly_along_wall(world, net, margins, n=2):
             break
     assert done.all()
     return ok, near, hit
+
+
+def _fly_along_wall(world, net, margins, n=2):
+    """Rollouts from rest along the 30 m building's east face, 0.5 m outside the vehicle's
+    volume, 16 m long; returns (success, near, collided) per robot."""
+    r = world.checker.vehicle.r_quad
+    start = np.array([20.0 + r + 0.5, 2.0, 25.0])
+    goal = start + np.array([0.0, 16.0, 0.0])
+    sim = SlungLoadBatch(n, SweptVehicleCheck(world.checker), conditions=CALM, pool=None,
+                         margins=margins)
+    return _roll(sim, net, start, goal)
 
 
 def test_a_pass_inside_the_clearance_margin_fails_validation_only(world, net):
@@ -170,19 +174,7 @@ def _leave_wall(world, net, margins, origin: bool, n=2):
     goal = start + np.array([16.0, 0.0, 0.0])
     sim = SlungLoadBatch(n, SweptVehicleCheck(world.checker), conditions=CALM, pool=None,
                          origins=start[None] if origin else None, margins=margins)
-    obs = sim.reset(np.repeat(start[None], n, 0), np.repeat(goal[None], n, 0), None,
-                    keys=edge_keys(0, start[None], goal[None], n))
-    ok, near, hit, done = (np.zeros(n, dtype=bool) for _ in range(4))
-    for _ in range(1200):
-        obs, d, s, _ = sim.step(net.act(obs))
-        ok |= s & ~done
-        near |= sim.near & ~done
-        hit |= sim.collided & ~done
-        done |= d
-        if done.all():
-            break
-    assert done.all()
-    return ok, near, hit
+    return _roll(sim, net, start, goal)
 
 
 def test_a_query_start_next_to_a_wall_is_left_under_the_ramped_margin(world, net):
