@@ -55,8 +55,8 @@ def end_generator(point: np.ndarray) -> np.random.Generator:
 def bridge_nodes(roadmap, checker, point: np.ndarray, rule: BridgeRule) -> np.ndarray:
     """(k, d) bridge nodes (k <= ``rule.count``) around ``point`` for ``roadmap``: in its
     space, free for ``checker``, within its connection distance of ``point`` and of at least
-    one of its nodes. None with a connection rule without a finite distance (k nearest: every
-    end has neighbours) or an empty roadmap."""
+    one of its nodes. Empty with a connection rule without a finite distance (k nearest:
+    every end has neighbours) or an empty roadmap."""
     r = float(roadmap.params.connection_distance)
     dim = roadmap.space.dim
     if not math.isfinite(r) or roadmap.n_nodes == 0:
