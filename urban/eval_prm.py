@@ -268,6 +268,7 @@ def eval_prm(args, progress=None) -> dict:
         per_query.append({"seconds": stats.seconds, "rounds": stats.rounds,
                           "rolled_out": stats.validated_roadmap_edges
                           + stats.validated_attach_edges, "refused": stats.rejected,
+                          "bridge_nodes": stats.bridge_nodes,
                           "success_probability": expected})
         print(f"query {i + 1:>3}/{args.queries} {dist[i]:.0f} m: "
               + ("no path" if rl_routes[-1] is None else

@@ -34,6 +34,7 @@ def test_eval_prm_reports_every_method_and_writes_the_missions(tmp_path, capsys)
     rl = data["roadmaps"]["prm-rl"]
     assert 0 < rl["judged"] < rl["candidates"] and rl["kept"] <= rl["judged"]
     assert len(data["prm_rl_queries"]) == 3
+    assert all(q["bridge_nodes"] >= 0 for q in data["prm_rl_queries"])
     # the naive PD swings the load past the bound on these routes (issue 9's finding)
     assert data["methods"]["PD on PRM-SL"]["bound_violations"] > 0
     plans = sorted(missions.glob("query_*.plan"))
@@ -79,3 +80,20 @@ def test_eval_prm_seeds_are_declared_and_disjoint():
         assert seed_kind(seed) == seed_kind(seed + 1) == "report"
         assert not {seed, seed + 1} & (chosen | conditions)
     assert all(seed_kind(s) == "selection" for s in chosen)
+
+
+def test_drawn_query_ends_leave_the_agent_s_at_rest_tolerance_of_room():
+    import numpy as np
+
+    from urban.collision import AltitudeBand
+    from urban.end_room import ends_have_room
+    from urban.eval_prm import draw_queries
+    from urban.world import UrbanWorld
+
+    world = UrbanWorld.load("training_block", AltitudeBand(10.0, 40.0))
+    starts, goals = draw_queries(world, 40, 60.0, np.random.default_rng([10200, 1]))
+    assert ends_have_room(world.checker, np.concatenate([starts, goals])).all()
+    # ends drawn without the rule would not all have it: the rule is not idle here
+    pts = world.space.sample(4000, np.random.default_rng(0))
+    pts = pts[world.checker.points_free(pts)]
+    assert not ends_have_room(world.checker, pts).all()
