@@ -54,5 +54,8 @@ PRM_SELECTION_SEEDS = range(10_100, 10_300)
 PRM_REPORT_SEED = 1_050_000
 PRM_REPORT_SEEDS = (PRM_REPORT_SEED, 1_050_002,  # the README's two early runs (40 + 60 queries)
                     1_050_004,  # the run after the validation margins (never looked at before)
-                    1_050_006)  # the run after the end rules and bridge nodes (session 8;
-# never looked at before its run; the settings were checked on selection seed 10,264)
+                    1_050_006,  # the run after the end rules and bridge nodes (session 8;
+                    # never looked at before its run; the settings were checked on selection
+                    # seed 10,264)
+                    1_050_008)  # a second run of the same code (session 8), declared before
+# it ran, so that the >= 99% figure rests on 200 queries, not 100
