@@ -6,14 +6,8 @@ import pytest
 
 from cargo_prm.errors import InputError
 from tests.cli_helpers import one_line, run
-from tests.urban.test_prm_rl import _world
 from tests.urban.test_prm_rl_cli import small_scene  # noqa: F401 (fixture)
 from urban.end_room import END_ROOM, check_end_room, ends_have_room
-
-
-@pytest.fixture(scope="module")
-def world():
-    return _world()
 
 
 def test_room_is_measured_beyond_the_vehicle_s_safety_volume(world):

@@ -8,9 +8,6 @@ import pytest
 
 from cargo_prm.executive import REACHED, Executive
 from cargo_prm.keyed_noise import edge_keys
-from cargo_prm.local_planner import StraightLine
-from tests.urban.conftest import box_scene
-from urban.collision import AltitudeBand, UrbanChecker
 from urban.dynamics import hover_state
 from urban.prm_rl import (
     KeyedGenerator,
@@ -24,32 +21,11 @@ from urban.prm_rl import (
 )
 from urban.rollout_checks import SUBSTEP_SLACK, SweptVehicleCheck, cable_fractions
 from urban.vehicle import VehicleVolume
-from urban.world import UrbanWorld
 
 SMALL = RolloutConditions(pool_size=16)
 
 
-BAND = AltitudeBand(10.0, 120.0)
-
-
-def _world(boxes=None, band=BAND):
-    scene = box_scene(boxes or [(-100, -100, 0, -98, -98, 1), (98, 98, 0, 100, 100, 1),
-                                (0, 0, 0, 20, 20, 30), (40, -50, 0, 40.1, 50, 60)])
-    checker = UrbanChecker(scene, band=band)
-    return UrbanWorld(scene, checker, StraightLine(checker.space(), checker), {})
-
-
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
-
-@pytest.fixture(scope="module")
-def world():
-    return _world()
-
-
-@pytest.fixture(scope="module")
-def net():
-    return load_agent(shield=False)
-
 
 def test_keyed_generator_rows_do_not_depend_on_the_batch():
     keys = seed_keys(3, 6)

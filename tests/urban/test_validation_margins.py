@@ -10,7 +10,7 @@ import pytest
 from cargo_prm.errors import InputError
 from cargo_prm.executive import REACHED, Executive
 from cargo_prm.keyed_noise import edge_keys
-from tests.urban.test_prm_rl import SMALL, _samples, _world
+from tests.urban.test_prm_rl import SMALL, _samples
 from urban.prm_rl import (
     NO_MARGINS,
     RLPlannerConfig,
@@ -19,23 +19,12 @@ from urban.prm_rl import (
     UrbanRollout,
     ValidationMargins,
     flight_simulator,
-    load_agent,
     seed_keys,
 )
 from urban.rollout_checks import DistanceMemo, SweptVehicleCheck
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 CALM = RolloutConditions(pool_size=16, noisy=False, wind_max=0.0, gust_std=0.0)
-
-
-@pytest.fixture(scope="module")
-def world():
-    return _world()
-
-
-@pytest.fixture(scope="module")
-def net():
-    return load_agent(shield=False)
 
 
 def test_clearance_margin_grows_the_checked_volume(world):
